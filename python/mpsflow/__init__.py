@@ -8,15 +8,16 @@ Quick look::
     print(sim.surge_front())
 """
 
-from . import media
+from . import media, probes
 from .errors import InvalidParameterError, MpsError, UnstableError
 from .media import Medium
+from .probes import steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
 from .simulation import Simulation
 from . import cases
 
 __all__ = [
-    "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases",
+    "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases", "probes", "steady",
     "MpsError", "InvalidParameterError", "UnstableError",
     "FLUID", "WALL", "DUMMY", "INFLOW",
 ]

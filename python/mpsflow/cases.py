@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from .errors import invalid
 from .media import Medium
 from .scene import Box, Scene
 from .simulation import Simulation
@@ -173,53 +174,96 @@ def paper_seepage(
     h2: float = 0.25,
     spacing: float = 0.01,
     dt: float = 1e-3,
-    reservoir: float = 0.1,
+    inflow: str = "buffer",
     apron: float = 0.1,
+    dim: int = 2,
+    width: float = 0.15,
+    initial: str = "dupuit",
     **options: Any,
 ) -> Simulation:
-    """The seepage box of Izumi & Mizuta (2018), 2-D: a porous block L = 0.27 m long and 0.30 m high
-    on a floor. Upstream (right) a reservoir ``reservoir`` m long holds the depth ``h2`` at the
-    block's face; the water leaves through the left face in a free outfall onto an apron ``apron``
-    long and is removed past its end. The block starts full of water up to h2.
-    Paper: l0 = 0.01 m, Δt = 1e-3 s, γ = 0.34, β = 0.97. Read results with :func:`seepage_results`."""
+    """The seepage box of Izumi & Mizuta (2018): a porous block L = 0.27 m long and 0.30 m high on
+    a floor, filled with ``medium`` (default gravel 1). At its right face the water depth is held
+    at ``h2``; the water leaves through the left face in a free outfall onto an apron ``apron``
+    long and is removed past its end. ``initial``: the water in the block at t = 0 — "dupuit"
+    (default): below the Dupuit parabola h(x) = √(h1² + (h2² − h1²) x/L) with h1 = 0.3 h2, close to
+    the steady state, so that it is reached sooner; "full": up to h2 everywhere. L and h2 are
+    rounded to whole spacings (exact at the paper's l0 = 0.01 m; ``sim.info`` has the values used).
+
+    ``inflow``: "buffer" (default, the paper's form): moving inflow particles with given
+    hydrostatic pressure and extrapolated velocity behind the right face (see
+    :meth:`Scene.add_inflow`); "reservoir": a reservoir of free water 0.1 m long against the face,
+    topped up to h2 (the experiment's form). ``dim`` 3 builds the experiment's slab ``width``
+    (0.15 m) wide between side walls. Paper (Table 2): l0 = 0.01 m, Δt = 1e-3 s, r_e = 2.1 l0,
+    γ = 0.34, β = 0.97. Read results with :func:`seepage_results` or the probes of
+    :mod:`mpsflow.probes` (``seepage_probes``)."""
     from .media import GRAVEL_1
 
     medium = GRAVEL_1 if medium is None else medium
-    L, height = 0.27, 0.30
-    scene = Scene(spacing=spacing, dim=2)
+    if inflow not in ("buffer", "reservoir"):
+        raise invalid("inflow", inflow, "'buffer' (moving inflow particles, the paper) or 'reservoir'")
+    if dim not in (2, 3):
+        raise invalid("dim", dim, "2 or 3")
+    if not (isinstance(h2, (int, float)) and 3 * spacing <= h2 <= 0.30):
+        raise invalid("h2", h2, f"a depth from 3 spacings ({3 * spacing} m) to the block's height 0.30 m")
+    # the block and the depth in whole spacings (exact at the paper's l0 = 0.01 m)
+    L, height = round(0.27 / spacing) * spacing, 0.30
+    h2 = round(h2 / spacing) * spacing
+    scene = Scene(spacing=spacing, dim=dim)
     thick = scene.wall_layers * spacing
-    right = L + reservoir
-    scene.add_wall(Box((-apron, -thick), (right + thick, 0)))  # floor and apron
-    scene.add_wall(Box((right, 0), (right + thick, height + 0.1)))  # back wall of the reservoir
-    scene.add_porous_zone(Box((0, 0), (L, height)), medium)
-    scene.add_water(Box((0, 0), (L, h2)))
-    scene.add_reservoir(Box((L, 0), (right, height + 0.1)), level=h2)
+    upstream = 0.1 if inflow == "reservoir" else scene.wall_layers * spacing
+    right = L + upstream
+
+    def box(lo: tuple[float, float], hi: tuple[float, float], y: tuple[float, float] = (0.0, width)) -> Box:
+        return Box(lo, hi) if dim == 2 else Box((lo[0], y[0], lo[1]), (hi[0], y[1], hi[1]))
+
+    scene.add_wall(box((-apron, -thick), (right + thick, 0), (-thick, width + thick)))  # floor and apron
+    if dim == 3:
+        scene.add_wall(box((-apron, 0), (right + thick, height + 0.1), (-thick, 0)))  # side walls
+        scene.add_wall(box((-apron, 0), (right + thick, height + 0.1), (width, width + thick)))
+    scene.add_porous_zone(box((0, 0), (L, height)), medium)
+    if initial == "full":
+        scene.add_water(box((0, 0), (L, h2)))
+    elif initial == "dupuit":
+        h1 = 0.3 * h2
+        columns = int(round(L / spacing))
+        for k in range(columns):
+            x = (k + 0.5) * spacing
+            h = max(spacing, round(math.sqrt(h1**2 + (h2**2 - h1**2) * x / L) / spacing) * spacing)
+            scene.add_water(box((k * spacing, 0), ((k + 1) * spacing, h)))
+    else:
+        raise invalid("initial", initial, "'dupuit' (near the steady state) or 'full' (up to h2)")
+    if inflow == "reservoir":
+        scene.add_wall(box((right, 0), (right + thick, height + 0.1)))  # back wall of the reservoir
+        scene.add_reservoir(box((L, 0), (right, height + 0.1)), level=h2)
+    else:
+        scene.add_inflow(x=L, level=h2, side="right", length=upstream, across=None if dim == 2 else (0.0, width))
     scene.add_outflow(x=-apron, side="left")
-    scene.set_domain(Box((-apron - 0.1, -thick - 0.3), (right + thick + 0.05, height + 0.4)))
+    if dim == 2:
+        scene.set_domain(Box((-apron - 0.1, -thick - 0.3), (right + thick + 0.05, height + 0.4)))
+    else:
+        scene.set_domain(Box((-apron - 0.1, -thick - 0.01, -thick - 0.3), (right + thick + 0.05, width + thick + 0.01, height + 0.4)))
     sim = Simulation(scene, dt=dt, **options)
-    sim.info = {"medium": medium, "L": L, "height": height, "h2": h2}
+    sim.info = {"medium": medium, "L": L, "height": height, "h2": h2, "inflow": inflow, "dim": dim, "width": width, "initial": initial}
     return sim
 
 
 def seepage_results(sim: Simulation) -> dict[str, float]:
-    """Depth h1 at the outflow end, hydraulic gradient i = (h2 − h1)/L, the mean filtration
-    velocity (towards the outflow) at the middle section x = L/2 and at the outflow end (the first
-    two spacings of the block), the Darcy velocity k_s i and the Forchheimer velocity of the medium."""
-    import numpy as np
+    """The paper's outputs of the seepage box, measured now: depth h1 at the outflow end, hydraulic
+    gradient i = (h2 − h1)/L, the mean filtration velocity (towards the outflow) at the middle
+    section x = L/2 and at the outflow end (the first two spacings of the block), the discharge
+    through the middle section, the Darcy velocity k_s i and the 1-D Forchheimer velocity of the
+    medium at that gradient (see :func:`mpsflow.probes.seepage_probes`)."""
+    from .probes import seepage_probes
 
-    L, h2, l0 = sim.info["L"], sim.info["h2"], sim.spacing
-    x = sim.positions[sim.fluid]
-    u = sim.velocities[sim.fluid]
-    end = (x[:, 0] > 0) & (x[:, 0] < 2 * l0)
-    h1 = float(x[end, 1].max() + 0.5 * l0) if end.any() else float("nan")
-    i = (h2 - h1) / L
-    middle = np.abs(x[:, 0] - L / 2) <= l0
+    probes = seepage_probes(sim)
+    i = probes["hydraulic_gradient"](sim)
     medium = sim.info["medium"]
     return {
-        "h1": h1,
+        "h1": probes["h1"](sim),
         "hydraulic_gradient": i,
-        "u_middle": float(-u[middle, 0].mean()) if middle.any() else float("nan"),
-        "u_outflow_end": float(-u[end, 0].mean()) if end.any() else float("nan"),
+        "u_middle": probes["u_middle"](sim),
+        "u_outflow_end": probes["u_outflow"](sim),
+        "discharge": probes["discharge_middle"](sim),
         "u_darcy": medium.hydraulic_conductivity * i,
         "u_forchheimer": float(medium.filtration_velocity(i)) if i > 0 else 0.0,
     }

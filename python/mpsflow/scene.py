@@ -155,8 +155,71 @@ class Scene:
             raise invalid("reservoir", "a second reservoir", "one per scene")
         water = Box(region.lo, region.hi[:-1] + (float(level),))
         self.add_water(water)
-        self.inflow = {"lo": list(region.lo), "hi": list(region.hi), "level": float(level)}
+        self.inflow = {"kind": "reservoir", "lo": list(region.lo), "hi": list(region.hi), "level": float(level)}
         return self
+
+    def add_inflow(
+        self,
+        x: float,
+        level: float,
+        floor: float = 0.0,
+        side: str = "right",
+        length: Optional[float] = None,
+        speed: Optional[float] = None,
+        across: Optional[tuple[float, float]] = None,
+    ) -> "Scene":
+        """The inflow of the paper: a buffer of moving inflow particles behind the face ``x``
+        (on ``side``: "right" means behind x, the water flows towards −x), from ``floor`` up to
+        ``level`` [m], the water level it holds at the face.
+
+        Their pressure is given, hydrostatic from the level (``ρ g (level − z)``, what MPS water at
+        rest carries below a surface at that level); their velocity is given, normal to the face: ``speed``
+        [m/s] into the domain, or by default the mean normal velocity of the water just in front
+        of each row (a zero-gradient outlet for the velocity, so the discharge is the flow's own).
+        Particles that cross the face become water and are replaced at the back of the buffer, so
+        the depth at the face stays at ``level``. ``length``: the buffer's thickness (default 4
+        spacings, which covers the Laplacian radius 3.1 l0). In 3-D, ``across`` is the span
+        ``(y0, y1)`` of the face along y (required). Give the buffer a floor (``add_wall``)."""
+        l0 = self.spacing
+        length = 4 * l0 if length is None else length
+        for name, v in (("x", x), ("level", level), ("floor", floor), ("length", length)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise invalid(name, v, "a finite length in metres")
+        if side not in ("right", "left"):
+            raise invalid("side", side, "'right' (buffer at larger x, water flows to −x) or 'left'")
+        if not level >= floor + 2 * l0:
+            raise invalid("level", level, f"at least 2 spacings above the floor ({floor} m)")
+        if not length >= 2 * l0:
+            raise invalid("length", length, f"a buffer at least 2 spacings ({2 * l0} m) thick")
+        if speed is not None and not (isinstance(speed, (int, float)) and math.isfinite(speed)):
+            raise invalid("speed", speed, "a finite inflow speed in m/s, or None (extrapolated)")
+        if self.inflow is not None:
+            raise invalid("inflow", "a second inflow", "one inflow per scene")
+        lo_x, hi_x = (x, x + length) if side == "right" else (x - length, x)
+        if self.dim == 3:
+            if across is None or len(across) != 2 or not (across[1] > across[0]):
+                raise invalid("across", across, "(y0, y1) with y1 > y0: the face's span along y (3-D)")
+            region = Box((lo_x, across[0], floor), (hi_x, across[1], level))
+        else:
+            region = Box((lo_x, floor), (hi_x, level))
+        self.shapes.append(("inflow", region))
+        self.inflow = {
+            "kind": "buffer", "x": float(x), "level": float(level), "floor": float(floor), "side": side,
+            "length": float(length), "speed": None if speed is None else float(speed),
+            "across": None if across is None else [float(v) for v in across],
+        }
+        return self
+
+    def inflow_input(self) -> Optional[tuple[str, list[float]]]:
+        """The inflow as the engine takes it."""
+        f = self.inflow
+        if f is None:
+            return None
+        if f["kind"] == "reservoir":
+            return ("reservoir", list(f["lo"]) + list(f["hi"]) + [f["level"]])
+        sign = 1.0 if f["side"] == "right" else -1.0
+        speed = float("nan") if f["speed"] is None else f["speed"]
+        return ("buffer", [0.0, f["x"], sign, f["length"], f["level"], speed])
 
     def add_outflow(self, x: float, side: str = "left") -> "Scene":
         """Removes the water that passes the plane ``x`` towards ``side`` ("left": x smaller)."""

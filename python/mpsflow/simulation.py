@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
 from . import _core
 from .errors import invalid
+from .probes import Probe, Steady
 from .scene import FLUID, Scene
 
 
@@ -79,7 +80,7 @@ class Simulation:
             float(dt),
             media,
             zones,
-            None if scene.inflow is None else (scene.inflow["lo"], scene.inflow["hi"], scene.inflow["level"]),
+            scene.inflow_input(),
             None if scene.outflow is None else (scene.outflow["axis"], scene.outflow["position"], scene.outflow["side"]),
             **options,
         )
@@ -172,6 +173,12 @@ class Simulation:
         return self._engine.open_boundary_counts
 
     @property
+    def absorbed_at_inflow(self) -> int:
+        """Fluid particles that went back into the inflow buffer (or too close to it) and were
+        absorbed, so far. The net inflow is ``open_boundary_counts[0] - absorbed_at_inflow``."""
+        return self._engine.absorbed_at_inflow
+
+    @property
     def phase_times(self) -> dict[str, float]:
         """Seconds spent so far in neighbour search, explicit terms, assembly, solve, correction."""
         return self._engine.phase_times
@@ -189,19 +196,36 @@ class Simulation:
 
     def run(
         self,
-        until: float,
+        until: "float | Steady",
         progress: bool = False,
         every: Optional[float] = None,
         callback: Optional[Callable[["Simulation"], None]] = None,
+        probes: Sequence[Probe] = (),
     ) -> "Simulation":
-        """Runs to time ``until`` [s], optionally with a progress bar and a ``callback(sim)``
-        called every ``every`` seconds of simulated time."""
-        if not (isinstance(until, (int, float)) and math.isfinite(until)):
-            raise invalid("until", until, "a finite end time in seconds")
-        total = max(0, int(round((until - self.time) / self.dt)))
+        """Runs to time ``until`` [s], or, given ``mpsflow.steady(...)``, until the quantities it
+        watches are steady (or its ``max_time``); afterwards that object says whether it converged
+        and when.
+
+        Every ``every`` seconds of simulated time (default: the steady rule's ``every``, or 1/200 of
+        the run) it records each of ``probes`` (see :mod:`mpsflow.probes`) and calls
+        ``callback(sim)``. ``progress`` shows a progress bar (tqdm) with the simulated time, CG
+        iterations, steps/s and an ETA."""
+        rule = until if isinstance(until, Steady) else None
+        if rule is not None:
+            end = rule.max_time
+            if every is None:
+                every = rule.every
+        elif isinstance(until, (int, float)) and math.isfinite(until):
+            end = float(until)
+        else:
+            raise invalid("until", until, "a finite end time in seconds, or mpsflow.steady(...)")
+        if not all(isinstance(p, Probe) for p in probes):
+            raise invalid("probes", probes, "a list of mpsflow.probes probes")
+        watched = list(probes) + ([q for q in rule.quantities if q not in probes] if rule is not None else [])
+        total = max(0, int(round((end - self.time) / self.dt)))
         chunk = max(1, total // 200)
         if every is not None:
-            if not (every > 0):
+            if not (isinstance(every, (int, float)) and every > 0):
                 raise invalid("every", every, "an interval > 0 s")
             chunk = max(1, int(round(every / self.dt)))
         bar = None
@@ -215,13 +239,19 @@ class Simulation:
                 n = min(chunk, total - done)
                 self._engine.step(n)
                 done += n
+                for probe in watched:
+                    probe.record(self)
                 if bar is not None:
                     bar.update(n)
                     bar.set_postfix(t=f"{self.time:.3f}s", cg=self.solver_stats["iterations"], refresh=False)
                 if callback is not None and (every is None or done % chunk == 0):
                     callback(self)
+                if rule is not None and rule.check(self.time):
+                    break
         finally:
             if bar is not None:
+                if rule is not None and rule.converged:
+                    bar.set_description(f"mpsflow: steady at t = {self.time:.2f} s")
                 bar.close()
         return self
 

@@ -1,6 +1,6 @@
 //! A validated description of what to simulate: particles, domain, solids, and what the scene contains.
 
-use crate::boundaries::open::{Outflow, Reservoir};
+use crate::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use crate::domain::{Aabb, Domain};
 use crate::effects::porous::{Medium, PorousZone, ZoneShape};
 use crate::error::{MpsError, Result};
@@ -24,8 +24,8 @@ pub struct Scene<const D: usize> {
     pub media: Vec<Medium>,
     /// Porous zones (later zones win where they overlap).
     pub zones: Vec<PorousZone<D>>,
-    /// An inflow: a reservoir held at a constant level.
-    pub inflow: Option<Reservoir<D>>,
+    /// An inflow holding a water level: a buffer of moving inflow particles or a reservoir.
+    pub inflow: Option<Inflow<D>>,
     /// An outflow removing the water that passes it.
     pub outflow: Option<Outflow>,
 }
@@ -93,10 +93,30 @@ impl<const D: usize> Scene<D> {
                 }
             }
         }
-        if let Some(r) = &self.inflow {
-            if !(r.level > r.region.lo[D - 1] && r.level <= r.region.hi[D - 1] && r.level.is_finite()) {
-                return Err(MpsError::invalid("reservoir level", r.level, "a level inside the reservoir's box"));
+        match &self.inflow {
+            Some(Inflow::Reservoir(r)) => {
+                if !(r.level > r.region.lo[D - 1] && r.level <= r.region.hi[D - 1] && r.level.is_finite()) {
+                    return Err(MpsError::invalid("reservoir level", r.level, "a level inside the reservoir's box"));
+                }
             }
+            Some(Inflow::Buffer(b)) => {
+                if b.axis >= D - 1 || b.side.abs() != 1.0 || !b.face.is_finite() {
+                    return Err(MpsError::invalid("inflow", format!("axis {}, side {}", b.axis, b.side), format!("a horizontal axis below {} and a side of +1 or -1", D - 1)));
+                }
+                if !(b.length.is_finite() && b.length >= 2.0 * self.spacing) {
+                    return Err(MpsError::invalid("inflow length", b.length, "a buffer at least 2 spacings thick (it should cover the largest effective radius)"));
+                }
+                if !b.level.is_finite() {
+                    return Err(MpsError::invalid("inflow level", b.level, "a finite height in metres"));
+                }
+                if b.speed.is_some_and(|v| !v.is_finite()) {
+                    return Err(MpsError::invalid("inflow speed", format!("{:?}", b.speed), "a finite speed in m/s, or none (extrapolated)"));
+                }
+                if p.count(Kind::Inflow) == 0 {
+                    return Err(MpsError::invalid("inflow", "no inflow particles", "a buffer region that holds at least one particle"));
+                }
+            }
+            None => {}
         }
         if let Some(f) = &self.outflow {
             if f.axis >= D || f.side.abs() != 1.0 || !f.position.is_finite() {
@@ -132,7 +152,7 @@ pub struct SceneBuilder<const D: usize> {
     free_surface: bool,
     media: Vec<Medium>,
     zones: Vec<PorousZone<D>>,
-    inflow: Option<Reservoir<D>>,
+    inflow: Option<Inflow<D>>,
     outflow: Option<Outflow>,
 }
 
@@ -160,7 +180,19 @@ impl<const D: usize> SceneBuilder<D> {
         let mut water = region;
         water.hi[D - 1] = level;
         self.add_water(water);
-        self.inflow = Some(Reservoir { region, level });
+        self.inflow = Some(Inflow::Reservoir(Reservoir { region, level }));
+        self
+    }
+
+    /// A buffer of inflow particles filling `region` (from the floor up to the level to hold, its
+    /// top), entering the domain through its face on the side opposite `side` along `axis`
+    /// (`side` +1: the buffer is at larger coordinates than its face and the water flows towards
+    /// −x). `speed`: given inflow speed, or `None` to extrapolate it from the fluid in front.
+    pub fn add_inflow_buffer(&mut self, region: Aabb<D>, axis: usize, side: f64, speed: Option<f64>) -> &mut Self {
+        self.fill(region, Kind::Inflow);
+        let face = if side > 0.0 { region.lo[axis] } else { region.hi[axis] };
+        let length = region.hi[axis] - region.lo[axis];
+        self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed }));
         self
     }
 
@@ -222,8 +254,13 @@ impl<const D: usize> SceneBuilder<D> {
 
     /// Fills a box with water.
     pub fn add_water(&mut self, b: Aabb<D>) -> &mut Self {
+        self.fill(b, Kind::Fluid)
+    }
+
+    /// Fills a box with particles of one kind on the lattice.
+    pub fn fill(&mut self, b: Aabb<D>, kind: Kind) -> &mut Self {
         for x in self.lattice(&b) {
-            self.particles.push(x, Kind::Fluid);
+            self.particles.push(x, kind);
         }
         self
     }

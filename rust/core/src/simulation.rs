@@ -1,7 +1,7 @@
 //! The semi-implicit time step of the paper (Fig. 2) and the simulation that owns the state.
 
 use crate::boundaries::free_surface::detect_free_surface;
-use crate::boundaries::open::{Outflow, Reservoir};
+use crate::boundaries::open::{Inflow, Outflow};
 use crate::domain::{Aabb, Domain};
 use crate::effects::collision::velocity_after_collision;
 use crate::effects::shifting::shift;
@@ -14,7 +14,7 @@ use crate::kernel::KernelConstants;
 use crate::neighbors::NeighborList;
 use crate::operators::Stencil;
 use crate::parameters::Parameters;
-use crate::particles::Particles;
+use crate::particles::{Kind, Particles};
 use crate::pressure::solver::{SolveStats, solve};
 use crate::pressure::{self, NO_ROW, SourceTerm};
 use crate::scene::Scene;
@@ -43,11 +43,17 @@ pub struct Simulation<const D: usize> {
     local: LocalMedium,
     /// `h_i` of the correction `u^{k+1} = u* − h_i ∇p/ρ`: Δt in free water, (nΔt/C_r)/(1 + drag) in a medium.
     correction_step: Vec<f64>,
-    inflow: Option<Reservoir<D>>,
+    inflow: Option<Inflow<D>>,
     outflow: Option<Outflow>,
     generation_points: Vec<SVector<f64, D>>,
+    /// Fluid particles added by the inflow (entered from the buffer, or topped up).
     generated: u64,
+    /// Fluid particles removed at the outflow.
     removed: u64,
+    /// Fluid particles that went back into an inflow buffer and were absorbed.
+    absorbed: u64,
+    /// Particles with a given pressure in this step's pressure equation (free surface, inflow).
+    given: Vec<bool>,
     effects: Effects,
     kernel_density: KernelConstants,
     kernel_laplacian: KernelConstants,
@@ -105,7 +111,10 @@ impl<const D: usize> Simulation<D> {
             inflow: scene.inflow.is_some(),
             outflow: scene.outflow.is_some(),
         };
-        let generation_points = scene.inflow.map_or(Vec::new(), |r| r.generation_points(l0));
+        let generation_points = match scene.inflow {
+            Some(Inflow::Reservoir(r)) => r.generation_points(l0),
+            _ => Vec::new(),
+        };
         let n = scene.particles.len();
         Ok(Simulation {
             kernel_density: KernelConstants::from_lattice(D, l0, params.number_density_radius * l0),
@@ -123,6 +132,8 @@ impl<const D: usize> Simulation<D> {
             generation_points,
             generated: 0,
             removed: 0,
+            absorbed: 0,
+            given: vec![false; n],
             effects,
             params,
             neighbors: NeighborList::default(),
@@ -239,22 +250,33 @@ impl<const D: usize> Simulation<D> {
         }
         self.time += self.params.dt;
         self.steps += 1;
-        let before = (self.removed, self.generated);
+        let before = (self.removed, self.generated, self.absorbed);
         if let Some(outflow) = self.outflow {
             self.removed += outflow.remove(&mut self.particles) as u64;
         }
-        if let Some(inflow) = self.inflow {
-            self.generated += inflow.top_up(&mut self.particles, &self.generation_points, self.spacing) as u64;
+        match self.inflow {
+            Some(Inflow::Reservoir(r)) => self.generated += r.top_up(&mut self.particles, &self.generation_points, self.spacing) as u64,
+            Some(Inflow::Buffer(b)) => {
+                let done = b.update(&mut self.particles, self.params.dt, self.spacing);
+                self.generated += done.entered as u64;
+                self.absorbed += done.absorbed as u64;
+            }
+            None => {}
         }
-        if before != (self.removed, self.generated) {
+        if before != (self.removed, self.generated, self.absorbed) {
             self.build_position.clear(); // indices changed: the neighbour list is stale
         }
         Ok(())
     }
 
-    /// Fluid particles generated at the inflow and removed at the outflow so far.
+    /// Fluid particles added by the inflow and removed at the outflow so far.
     pub fn open_boundary_counts(&self) -> (u64, u64) {
         (self.generated, self.removed)
+    }
+
+    /// Fluid particles absorbed by an inflow buffer (reverse flow) so far.
+    pub fn absorbed_at_inflow(&self) -> u64 {
+        self.absorbed
     }
 
     /// Resizes the work arrays to the particle count (it changes with open boundaries).
@@ -262,6 +284,7 @@ impl<const D: usize> Simulation<D> {
         let n = self.particles.len();
         self.number_density.resize(n, 0.0);
         self.on_surface.resize(n, false);
+        self.given.resize(n, false);
         self.acceleration.resize(n, SVector::zeros());
         self.work.resize(n, SVector::zeros());
         self.source.resize(n, 0.0);
@@ -280,7 +303,7 @@ impl<const D: usize> Simulation<D> {
             return false;
         }
         let limit = (0.5 * self.params.neighbor_skin * self.spacing).powi(2);
-        (0..p.len()).all(|i| !p.kind[i].moves() || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit)
+        (0..p.len()).all(|i| !(p.kind[i].moves() || p.kind[i] == Kind::Inflow) || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit)
     }
 
     fn build_neighbors(&mut self, parallel: bool) {
@@ -387,10 +410,26 @@ impl<const D: usize> Simulation<D> {
             // eq. (12): the source carries C_r/n inside a porous medium (Δt/h with the semi-implicit drag)
             self.source[i] = if self.effects.porous { source / (self.correction_step[i] / dt) } else { source };
         }
+        self.given.clone_from(&self.on_surface);
+        if let Some(Inflow::Buffer(b)) = self.inflow {
+            // inflow particles: given hydrostatic pressure (a Dirichlet condition)
+            let g = self.params.gravity.norm();
+            let p = &mut self.particles;
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Inflow {
+                    p.pressure[i] = b.pressure(p.position[i][D - 1], rho, g, l0);
+                    self.given[i] = true;
+                }
+            }
+        }
         let equation = {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             let shift = rho * self.params.compressibility / (dt * dt);
-            pressure::assemble(&stencil, &self.kernel_laplacian, &self.on_surface, &self.source, shift)
+            let mut equation = pressure::assemble(&stencil, &self.kernel_laplacian, &self.given, &self.source, shift);
+            if let Some(Inflow::Buffer(_)) = self.inflow {
+                pressure::add_given_pressure(&stencil, &self.kernel_laplacian, &self.particles.pressure, &self.given, &equation.particle_of, &mut equation.rhs);
+            }
+            equation
         };
         self.times.assembly += t.elapsed();
 
@@ -416,7 +455,9 @@ impl<const D: usize> Simulation<D> {
         let clip = self.params.clip_negative_pressure;
         for (i, p) in self.particles.pressure.iter_mut().enumerate() {
             let row = equation.row_of[i];
-            *p = if row == NO_ROW { 0.0 } else if clip { x[row as usize].max(0.0) } else { x[row as usize] };
+            *p = if row == NO_ROW {
+                if self.particles.kind[i] == Kind::Inflow { *p } else { 0.0 }
+            } else if clip { x[row as usize].max(0.0) } else { x[row as usize] };
         }
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);

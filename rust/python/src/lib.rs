@@ -1,6 +1,6 @@
 //! Python binding of mpsflow-core: converts and validates, nothing else. The physics is in the core.
 
-use mpsflow_core::boundaries::open::{Outflow, Reservoir};
+use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
@@ -241,7 +241,7 @@ fn scene<const D: usize>(
     free_surface: bool,
     media: &[(f64, f64, f64, f64)],
     zones: &[(String, Vec<f64>, u16)],
-    inflow: Option<(Vec<f64>, Vec<f64>, f64)>,
+    inflow: Option<(String, Vec<f64>)>,
     outflow: Option<(usize, f64, f64)>,
 ) -> PyResult<Scene<D>> {
     let position = vectors::<D>("positions", positions, None)?;
@@ -297,8 +297,20 @@ fn scene<const D: usize>(
         media: all_media,
         zones,
         inflow: match inflow {
-            Some((lo, hi, level)) => Some(Reservoir { region: Aabb::new(vector("reservoir lo", &lo)?, vector("reservoir hi", &hi)?), level }),
             None => None,
+            // reservoir: lo, hi, level
+            Some((kind, v)) if kind == "reservoir" && v.len() == 2 * D + 1 => Some(Inflow::Reservoir(Reservoir {
+                region: Aabb::new(vector("reservoir lo", &v[..D])?, vector("reservoir hi", &v[D..2 * D])?),
+                level: v[2 * D],
+            })),
+            // buffer: axis, face, side, length, level, speed (NaN: extrapolated)
+            Some((kind, v)) if kind == "buffer" && v.len() == 6 => {
+                if !(v[0] >= 0.0 && v[0].fract() == 0.0 && v[0] < (D - 1) as f64) {
+                    return Err(invalid("inflow axis", v[0], &format!("a horizontal axis index below {}", D - 1)));
+                }
+                Some(Inflow::Buffer(InflowBuffer { axis: v[0] as usize, face: v[1], side: v[2], length: v[3], level: v[4], speed: (!v[5].is_nan()).then_some(v[5]) }))
+            }
+            Some((kind, v)) => return Err(invalid("inflow", format!("{kind} with {} numbers", v.len()), &format!("('reservoir', lo + hi + [level]) or ('buffer', [axis, face, side, length, level, speed])"))),
         },
         outflow: outflow.map(|(axis, position, side)| Outflow { axis, position, side }),
     })
@@ -329,7 +341,7 @@ impl Simulation {
         dt: f64,
         media: Vec<(f64, f64, f64, f64)>,
         zones: Vec<(String, Vec<f64>, u16)>,
-        inflow: Option<(Vec<f64>, Vec<f64>, f64)>,
+        inflow: Option<(String, Vec<f64>)>,
         outflow: Option<(usize, f64, f64)>,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
@@ -446,6 +458,11 @@ impl Simulation {
     fn open_boundary_counts(&self) -> (u64, u64) {
         with_sim!(&self.engine, s, s.open_boundary_counts())
     }
+    /// Fluid particles absorbed by an inflow buffer (reverse flow) so far.
+    #[getter]
+    fn absorbed_at_inflow(&self) -> u64 {
+        with_sim!(&self.engine, s, s.absorbed_at_inflow())
+    }
     /// Seconds spent in each phase since the start.
     #[getter]
     fn phase_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
@@ -538,7 +555,8 @@ fn build_particles<'py>(
                 "solid" => b.add_solid(bx),
                 "tank" => b.add_tank(bx, false),
                 "open_tank" => b.add_tank(bx, true),
-                other => return Err(invalid("shape", other, "'water', 'solid', 'tank' or 'open_tank'")),
+                "inflow" => b.fill(bx, Kind::Inflow),
+                other => return Err(invalid("shape", other, "'water', 'solid', 'tank', 'open_tank' or 'inflow'")),
             };
         }
         let scene = b.build().map_err(|e| to_py(py, e))?;

@@ -1,4 +1,24 @@
-//! Open boundaries: a constant-head reservoir (the inflow) and an outflow that removes water.
+//! Open boundaries: inflows that hold a water depth — a buffer of moving inflow particles (the
+//! paper's form) or a constant-head reservoir — and an outflow that removes water.
+//!
+//! **Inflow buffer** (the paper: "an inflow boundary is represented as moving particles;
+//! velocities and pressures are given to the particles at the boundary"). A layer of
+//! [`Kind::Inflow`] particles, `length` thick (at least the largest effective radius), lies behind
+//! the inlet face `x[axis] = face`, from the floor up to the held level. Each step:
+//! * their **pressure** is given, as MPS water at rest carries it below a surface at `level`:
+//!   `p = ρ g (level − z)` (the hydrostatic tank test measures this within 3 %), except on the top
+//!   row, which is on the free surface and has `p = 0` like the surface water beside it — a
+//!   Dirichlet condition in the pressure equation, used by the gradient of the fluid in front;
+//! * their **velocity** is given: normal to the face, either a fixed inflow speed or (default)
+//!   extrapolated from the water in front — each row moves so as to stay one spacing behind the
+//!   first water particle of its row (a zero-gradient condition on the motion: the buffer follows
+//!   the water, a lattice spacing behind it, and never crowds it — crowding gives MPS pressure
+//!   spikes; an earlier form that took the mean velocity of the water in front let the two drift
+//!   together, and the inlet pulsed); they move along the axis only, so each row stays a row;
+//! * a particle that crosses the face becomes fluid, and a new inflow particle takes its place at
+//!   the back of the buffer (one buffer length behind, same row and velocity): the buffer stays full
+//!   and the depth at the face stays at the level. A particle that drifts out of the back (reverse
+//!   flow) re-enters at the front; fluid that enters the buffer is absorbed (counted).
 //!
 //! The paper's inflow holds the water depth h2 at the upstream face of the porous block ("water is
 //! poured into the right hand side of soil layer to keep water depth h2 constant"). It is modelled
@@ -12,6 +32,169 @@
 use crate::domain::Aabb;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
+
+/// The inflow of a scene.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Inflow<const D: usize> {
+    /// Moving inflow particles with given velocity and pressure (the paper's form).
+    Buffer(InflowBuffer),
+    /// A reservoir of free water topped up to a level.
+    Reservoir(Reservoir<D>),
+}
+
+/// A buffer of inflow particles behind the face `x[axis] = face`, on `side` (+1: at larger
+/// coordinates, so the water flows towards −x), `length` thick, holding the free surface at
+/// `level` (the last axis is vertical).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InflowBuffer {
+    pub axis: usize,
+    pub face: f64,
+    pub side: f64,
+    pub length: f64,
+    pub level: f64,
+    /// Given inflow speed into the domain [m/s]; `None`: extrapolated from the fluid in front.
+    pub speed: Option<f64>,
+}
+
+/// What one update of the buffer did.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct BufferUpdate {
+    /// Inflow particles that crossed the face and became fluid.
+    pub entered: usize,
+    /// Fluid particles that went into the buffer and were absorbed.
+    pub absorbed: usize,
+}
+
+impl InflowBuffer {
+    /// Given pressure of an inflow particle at height `z`: `ρ g (level − z)`, and 0 on the top row
+    /// (`z > level − l0`, the free surface).
+    pub fn pressure(&self, z: f64, density: f64, gravity: f64, spacing: f64) -> f64 {
+        if z > self.level - spacing { 0.0 } else { density * gravity * (self.level - z) }
+    }
+
+    /// Signed distance behind the face (> 0 inside the buffer, < 0 in the domain).
+    fn behind<const D: usize>(&self, x: &SVector<f64, D>) -> f64 {
+        (x[self.axis] - self.face) * self.side
+    }
+
+    /// Inflow speed (into the domain) of the row at height `z` whose front particle is `front`
+    /// behind the face: the given speed, or (extrapolated) the speed that keeps the row one
+    /// spacing behind the first fluid particle in front of it — the front closes a twentieth of
+    /// the difference per step (a 20-step time constant, far shorter than the time the water takes
+    /// to move a spacing, and long against the step-to-step jitter of single particles), at most
+    /// 0.05 l0 per step. NaN where the row has no fluid within 2 l0 in front.
+    pub fn speed_at<const D: usize>(&self, particles: &Particles<D>, z: f64, front: f64, dt: f64, spacing: f64) -> f64 {
+        if let Some(s) = self.speed {
+            return s;
+        }
+        let mut nearest = f64::INFINITY;
+        for i in 0..particles.len() {
+            if particles.kind[i] != Kind::Fluid {
+                continue;
+            }
+            let x = &particles.position[i];
+            let ahead = -self.behind(x);
+            if ahead > -spacing && ahead <= 2.0 * spacing && (x[D - 1] - z).abs() < 0.5 * spacing {
+                nearest = nearest.min(ahead);
+            }
+        }
+        if !nearest.is_finite() {
+            return f64::NAN;
+        }
+        let target = spacing - nearest; // where the front should stand, behind the face
+        let step = (0.05 * (front - target)).clamp(-0.05 * spacing, 0.05 * spacing);
+        step / dt
+    }
+
+    /// Sets the inflow particles' velocity, moves them by `dt`, wraps those that left at the back
+    /// to the front, turns those that crossed the face into fluid (with a new inflow particle one
+    /// buffer length behind each), and absorbs fluid that went into the buffer or closer than
+    /// `spacing / 2` (the collision distance) to an inflow particle — two particles that close
+    /// would give a pressure spike. An inflow particle that crosses the face with fluid closer than
+    /// `spacing / 2` merges into it (the fluid already stands for that water; counted as absorbed
+    /// fluid would double-count, so neither count changes). Rows are the heights of the inflow
+    /// particles, to `spacing / 4`.
+    pub fn update<const D: usize>(&self, particles: &mut Particles<D>, dt: f64, spacing: f64) -> BufferUpdate {
+        let mut rows: Vec<(f64, f64, f64)> = Vec::new(); // (height, front behind the face, speed)
+        for i in 0..particles.len() {
+            if particles.kind[i] == Kind::Inflow {
+                let z = particles.position[i][D - 1];
+                let behind = self.behind(&particles.position[i]);
+                match rows.iter_mut().find(|r| (r.0 - z).abs() < 0.25 * spacing) {
+                    Some(r) => r.1 = r.1.min(behind),
+                    None => rows.push((z, behind, 0.0)),
+                }
+            }
+        }
+        for r in rows.iter_mut() {
+            r.2 = self.speed_at(particles, r.0, r.1, dt, spacing);
+        }
+        // rows with no fluid in front (a dip of the surface at the face) move with the others
+        if self.speed.is_none() && !rows.is_empty() {
+            let known: Vec<f64> = rows.iter().map(|r| r.2).filter(|v| !v.is_nan()).collect();
+            let mean = if known.is_empty() { 0.0 } else { known.iter().sum::<f64>() / known.len() as f64 };
+            for r in rows.iter_mut() {
+                if r.2.is_nan() {
+                    r.2 = mean;
+                }
+            }
+        }
+        let close = 0.5 * spacing;
+        let n = particles.len();
+        // fluid just in front of the face: the only fluid an inflow particle can come close to
+        let front: Vec<usize> = (0..n).filter(|&i| particles.kind[i] == Kind::Fluid && self.behind(&particles.position[i]) > -spacing).collect();
+        let mut done = BufferUpdate::default();
+        let mut keep = vec![true; n];
+        for i in 0..n {
+            if particles.kind[i] != Kind::Inflow {
+                continue;
+            }
+            let z = particles.position[i][D - 1];
+            let speed = rows.iter().find(|r| (r.0 - z).abs() < 0.25 * spacing).map_or(0.0, |r| r.2);
+            let mut u = SVector::<f64, D>::zeros();
+            u[self.axis] = -self.side * speed;
+            particles.velocity[i] = u;
+            particles.position[i][self.axis] += u[self.axis] * dt;
+            let behind = self.behind(&particles.position[i]);
+            if behind > self.length {
+                particles.position[i][self.axis] -= self.side * self.length;
+            } else if behind < 0.0 {
+                let mut back = particles.position[i];
+                back[self.axis] += self.side * self.length;
+                let x = particles.position[i];
+                if front.iter().any(|&j| (particles.position[j] - x).norm() < close) {
+                    keep[i] = false; // merges into the fluid beside it
+                } else {
+                    particles.kind[i] = Kind::Fluid;
+                    done.entered += 1;
+                }
+                particles.push(back, Kind::Inflow);
+                let last = particles.len() - 1;
+                particles.velocity[last] = u;
+                particles.pressure[last] = particles.pressure[i];
+            }
+        }
+        // fluid inside the buffer, or too close to an inflow particle, is absorbed
+        let buffer_front: Vec<SVector<f64, D>> = (0..particles.len())
+            .filter(|&i| particles.kind[i] == Kind::Inflow && keep.get(i).copied().unwrap_or(true) && self.behind(&particles.position[i]) < spacing)
+            .map(|i| particles.position[i])
+            .collect();
+        for &j in &front {
+            let x = particles.position[j];
+            let behind = self.behind(&x);
+            let inside = behind >= 0.0 && behind <= self.length && x[D - 1] < self.level;
+            if inside || buffer_front.iter().any(|b| (b - x).norm() < close) {
+                keep[j] = false;
+                done.absorbed += 1;
+            }
+        }
+        if keep.iter().any(|&k| !k) {
+            keep.resize(particles.len(), true);
+            particles.retain(&keep);
+        }
+        done
+    }
+}
 
 /// A region of free water whose surface is held at `level` (the last axis is vertical).
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -94,6 +277,87 @@ impl Outflow {
 mod tests {
     use super::*;
     use nalgebra::Vector2;
+
+    /// A buffer 4 l0 thick behind x = 0 (at x > 0), two rows, and fluid in front moving at −0.1 m/s.
+    fn buffer_scene(l0: f64) -> (InflowBuffer, Particles<2>) {
+        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 4.0 * l0, level: 2.0 * l0, speed: None };
+        let mut p = Particles::<2>::default();
+        for row in 0..2 {
+            let z = (row as f64 + 0.5) * l0;
+            for k in 0..4 {
+                p.push(Vector2::new((k as f64 + 0.5) * l0, z), Kind::Inflow);
+            }
+            for k in 0..3 {
+                p.push(Vector2::new(-(k as f64 + 0.5) * l0, z), Kind::Fluid);
+                let last = p.len() - 1;
+                p.velocity[last] = Vector2::new(-0.1, 0.0);
+            }
+        }
+        (buffer, p)
+    }
+
+    #[test]
+    fn inflow_buffer_follows_the_fluid_a_spacing_behind_and_regenerates() {
+        let l0 = 0.01;
+        let (buffer, mut p) = buffer_scene(l0);
+        // the water moves off at 0.01 m/s for 2 s (2 spacings); the buffer follows
+        let dt = 1e-3;
+        let mut entered = 0;
+        for _ in 0..2000 {
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Fluid {
+                    p.position[i][0] -= 0.01 * dt;
+                }
+            }
+            let done = buffer.update(&mut p, dt, l0);
+            assert_eq!(done.absorbed, 0);
+            entered += done.entered;
+        }
+        assert_eq!(entered, 4, "two particles per row entered");
+        assert_eq!(p.count(Kind::Inflow), 8, "the buffer stays full");
+        for row in 0..2 {
+            let z = (row as f64 + 0.5) * l0;
+            let mut xs: Vec<f64> = (0..p.len()).filter(|&i| (p.position[i][1] - z).abs() < 1e-9).map(|i| p.position[i][0]).collect();
+            xs.sort_by(f64::total_cmp);
+            // one lattice row again: fluid and buffer a spacing apart, to the follower's lag
+            // (speed × its 20-step time constant = 0.01 m/s × 0.02 s = 0.02 l0)
+            for w in xs.windows(2) {
+                assert!((w[1] - w[0] - l0).abs() < 0.03 * l0, "row {row}: {xs:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn an_inflow_particle_crossing_onto_fluid_merges_into_it() {
+        let l0 = 0.01;
+        let (mut buffer, mut p) = buffer_scene(l0);
+        buffer.speed = Some(0.1); // a given speed pushes the buffer onto water at rest
+        let done = buffer.update(&mut p, 0.06, l0);
+        assert_eq!(done, BufferUpdate { entered: 0, absorbed: 0 });
+        assert_eq!(p.count(Kind::Fluid), 6);
+        assert_eq!(p.count(Kind::Inflow), 8, "the buffer stays full");
+    }
+
+    #[test]
+    fn inflow_buffer_pressure_is_hydrostatic_from_the_level() {
+        let b = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 0.04, level: 0.2, speed: Some(0.0) };
+        assert_eq!(b.pressure(0.195, 1000.0, 9.81, 0.01), 0.0, "top row: on the free surface");
+        assert!((b.pressure(0.185, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.015).abs() < 1e-9);
+        assert!((b.pressure(0.005, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.195).abs() < 1e-9);
+        assert_eq!(b.pressure(0.3, 1000.0, 9.81, 0.01), 0.0);
+    }
+
+    #[test]
+    fn fluid_entering_the_buffer_is_absorbed_and_back_drift_wraps() {
+        let l0 = 0.01;
+        let (mut buffer, mut p) = buffer_scene(l0);
+        buffer.speed = Some(-0.1); // reverse flow: out of the domain
+        p.push(Vector2::new(0.2 * l0, 0.5 * l0), Kind::Fluid); // a fluid particle inside the buffer
+        let done = buffer.update(&mut p, 0.06, l0);
+        assert_eq!(done, BufferUpdate { entered: 0, absorbed: 1 });
+        assert_eq!(p.count(Kind::Inflow), 8);
+        assert!((0..p.len()).filter(|&i| p.kind[i] == Kind::Inflow).all(|i| p.position[i][0] >= 0.0 && p.position[i][0] <= 4.0 * l0));
+    }
 
     #[test]
     fn reservoir_tops_up_only_where_the_surface_dropped() {

@@ -127,6 +127,28 @@ pub fn assemble<const D: usize>(
     PressureEquation { row_of, particle_of, matrix, rhs }
 }
 
+/// Adds the given pressures (Dirichlet neighbours, e.g. inflow particles) to the right-hand side:
+/// in row `i` a neighbour `j` of given pressure `p_j` contributes `c w_ij p_j` (the diagonal
+/// already holds `c w_ij`, from `c Σ_j w_ij (p_i − p_j)` of eq. 6). Free-surface neighbours
+/// (p = 0) add nothing.
+pub fn add_given_pressure<const D: usize>(
+    stencil: &Stencil<'_, D>,
+    kernel: &KernelConstants,
+    pressure: &[f64],
+    given: &[bool],
+    particle_of: &[u32],
+    rhs: &mut [f64],
+) {
+    let c = kernel.laplacian_coefficient(D);
+    for (r, &i) in particle_of.iter().enumerate() {
+        stencil.for_neighbors(i as usize, kernel.re, |j, _, w| {
+            if given[j] && pressure[j] != 0.0 && stencil.kinds[j].has_pressure() {
+                rhs[r] += c * w * pressure[j];
+            }
+        });
+    }
+}
+
 /// Sorts a short row by column index (insertion sort: rows are short and nearly sorted).
 fn sort_row(idx: &mut [u32], val: &mut [f64]) {
     for k in 1..idx.len() {
