@@ -187,7 +187,7 @@ def paper_seepage(
     long and is removed past its end. ``initial``: the water in the block at t = 0 — "dupuit"
     (default): below the Dupuit parabola h(x) = √(h1² + (h2² − h1²) x/L) with h1 = 0.3 h2, close to
     the steady state, so that it is reached sooner; "full": up to h2 everywhere. L and h2 are
-    rounded to whole spacings (exact at the paper's l0 = 0.01 m; ``sim.info`` has the values used).
+    rounded to whole spacings, as is the slab's width (exact at the paper's l0 = 0.01 m; ``sim.info`` has the values used).
 
     ``inflow``: "buffer" (default, the paper's form): moving inflow particles with given
     hydrostatic pressure and extrapolated velocity behind the right face (see
@@ -208,6 +208,7 @@ def paper_seepage(
     # the block and the depth in whole spacings (exact at the paper's l0 = 0.01 m)
     L, height = round(0.27 / spacing) * spacing, 0.30
     h2 = round(h2 / spacing) * spacing
+    width = max(2, round(width / spacing)) * spacing
     scene = Scene(spacing=spacing, dim=dim)
     thick = scene.wall_layers * spacing
     upstream = 0.1 if inflow == "reservoir" else scene.wall_layers * spacing

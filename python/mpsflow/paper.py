@@ -140,9 +140,24 @@ def fit_forchheimer(gradient: Sequence[float], velocity: Sequence[float]) -> tup
     return float(a), float(b)
 
 
+def fit_forchheimer_a(gradient: Sequence[float], velocity: Sequence[float], b: float) -> float:
+    """Least-squares fit of a in ``i = a u + b u²`` with b held fixed (the paper's practice: b is
+    the model's fitting parameter, set per medium, and Table 4 compares a): returns a [s/m]."""
+    i = np.asarray(gradient, dtype=float)
+    u = np.asarray(velocity, dtype=float)
+    ok = np.isfinite(i) & np.isfinite(u)
+    if ok.sum() < 1 or not np.any(u[ok] != 0):
+        raise invalid("velocity", velocity, "at least one finite, non-zero (i, u) pair")
+    u, i = u[ok], i[ok]
+    return float(np.sum(u * (i - b * u**2)) / np.sum(u**2))
+
+
 def table_4(runs: Iterable[SeepageRun]) -> list[dict]:
-    """The Table 4 analogue: per medium, a and b fitted to the computed u(i) at the middle and at
-    the outflow end, beside the input a and b and the paper's computed and experimental a."""
+    """The Table 4 analogue: per medium, a fitted to the computed u(i) at the middle and at the
+    outflow end with b held at its input value (as the paper compares a alone), and the free
+    two-parameter fit of a and b, beside the input a and b and the paper's computed and
+    experimental a. Over the gradients the box allows (u ≲ 0.02 m/s) the term b u² is only a few
+    per cent of i, so b is poorly determined by a free fit and a absorbs any trend of u(i)."""
     runs = list(runs)
     rows = []
     for name in MEDIA:
@@ -150,13 +165,15 @@ def table_4(runs: Iterable[SeepageRun]) -> list[dict]:
         if len(mine) < 2:
             continue
         i = [r.hydraulic_gradient for r in mine]
+        m = MEDIA[name]
         a_mid, b_mid = fit_forchheimer(i, [r.u_middle for r in mine])
         a_out, b_out = fit_forchheimer(i, [r.u_outflow for r in mine])
-        m = MEDIA[name]
         rows.append({
             "medium": name, "input_a": m.a, "input_b": m.b,
-            "fitted_a_middle": a_mid, "fitted_b_middle": b_mid,
-            "fitted_a_outflow": a_out, "fitted_b_outflow": b_out,
+            "a_middle": fit_forchheimer_a(i, [r.u_middle for r in mine], m.b),
+            "a_outflow": fit_forchheimer_a(i, [r.u_outflow for r in mine], m.b),
+            "free_a_middle": a_mid, "free_b_middle": b_mid,
+            "free_a_outflow": a_out, "free_b_outflow": b_out,
             "paper_a_computation": PAPER_TABLE_4[name][0], "paper_a_experiment": PAPER_TABLE_4[name][1],
             "runs": len(mine),
         })
@@ -210,15 +227,19 @@ def read_csv(path: str) -> list[SeepageRun]:
 def write_table_4(rows: list[dict], path: str) -> str:
     """Writes the Table 4 analogue as Markdown."""
     lines = [
-        "| medium | input a = 1/k_s [s/m] | fitted a, middle | fitted a, outflow end | input b [s²/m²] | fitted b, middle | paper a, computation | paper a, experiment | runs |",
+        "| medium | input a = 1/k_s [s/m] | a fitted, middle | a fitted, outflow end | paper a, computation | paper a, experiment | "
+        "input b [s²/m²] | free fit a, b (middle) | runs |",
         "|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         lines.append(
-            f"| {r['medium']} | {r['input_a']:.1f} | {r['fitted_a_middle']:.1f} ({r['fitted_a_middle'] / r['input_a'] - 1:+.0%}) | "
-            f"{r['fitted_a_outflow']:.1f} | {r['input_b']:.0f} | {r['fitted_b_middle']:.0f} | {r['paper_a_computation']:.1f} | "
-            f"{r['paper_a_experiment']:.2f} | {r['runs']} |"
+            f"| {r['medium']} | {r['input_a']:.1f} | {r['a_middle']:.1f} ({r['a_middle'] / r['input_a'] - 1:+.0%}) | "
+            f"{r['a_outflow']:.1f} | {r['paper_a_computation']:.1f} | {r['paper_a_experiment']:.2f} | {r['input_b']:.0f} | "
+            f"{r['free_a_middle']:.1f}, {r['free_b_middle']:.0f} | {r['runs']} |"
         )
+    lines.append("")
+    lines.append("a fitted to i = a u + b u² by least squares with b held at its input value (the paper compares a "
+                 "alone; b is its fitting parameter); the free fit of both is ill-conditioned here (b u² is a few per cent of i).")
     _atomic_write(path, "\n".join(lines) + "\n")
     return path
 

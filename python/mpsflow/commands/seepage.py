@@ -1,5 +1,5 @@
 """``mpsflow seepage`` (the default of ``mpsflow`` and ``python -m mpsflow``): the main job — the paper's seepage case (Izumi & Mizuta 2018): water
-seeps through a block of gravel 1 from a reservoir held at h2 to a free outfall. It runs with a
+seeps through a block of gravel 1 from an inflow holding h2 to a free outfall. It runs with a
 progress bar, prints the outflow-end depth h1, the hydraulic gradient i and the mean filtration
 velocities at the middle section and the outflow end (with the Darcy line k_s i), and writes a plot
 (``mpsflow-seepage.png``)."""
