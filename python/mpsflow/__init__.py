@@ -14,10 +14,15 @@ from .media import Medium
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
 from .simulation import Simulation
 from . import cases
+from . import output, plots, probes, scenefile
+from .probes import Probe
+from .scenefile import Case
+from .sweep import sweep
 
 __all__ = [
     "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases",
     "MpsError", "InvalidParameterError", "UnstableError",
     "FLUID", "WALL", "DUMMY", "INFLOW",
+    "scenefile", "Case", "probes", "Probe", "output", "plots", "sweep",
 ]
 __version__ = "0.1.0"
