@@ -34,7 +34,7 @@ from .errors import invalid
 from .probes import Probe
 from .scene import FLUID
 
-__all__ = ["atomic_write", "write_snapshot", "write_pvd", "append_csv", "Recorder"]
+__all__ = ["atomic_path", "atomic_write", "snapshot_fields", "write_snapshot", "write_pvd", "append_csv", "read_csv", "Recorder"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 

@@ -23,7 +23,7 @@ import numpy as np
 from .errors import invalid
 from .scene import FLUID
 
-__all__ = ["Probe", "ProbeKind", "KINDS", "free_surface", "depth"]
+__all__ = ["Probe", "ProbeKind", "KINDS", "REQUIRED", "free_surface", "depth"]
 
 
 def _fluid(sim: Any) -> np.ndarray:
@@ -40,8 +40,9 @@ def free_surface(sim: Any, bin: Optional[float] = None, axis: int = 0) -> tuple[
     sim : Simulation (or anything with ``positions``, ``kind`` and ``spacing``)
         The state to measure.
     bin : float, optional
-        Column width [m]; default one spacing l0. Columns are centred on the particle lattice of
-        the leftmost fluid particle.
+        Column width [m]; default one spacing l0. The columns start at the left edge of the
+        leftmost fluid particle's cell (its x − l0/2), so with the default width each column
+        holds one column of the particle lattice.
     axis : int, optional
         The horizontal axis along which the columns run (not the vertical, last axis).
 
@@ -62,7 +63,7 @@ def free_surface(sim: Any, bin: Optional[float] = None, axis: int = 0) -> tuple[
     fluid = x[_fluid(sim)]
     if len(fluid) == 0:
         return np.zeros(0), np.zeros(0)
-    origin = fluid[:, axis].min() - width / 2
+    origin = fluid[:, axis].min() - l0 / 2
     index = np.floor((fluid[:, axis] - origin) / width).astype(np.int64)
     top = np.full(index.max() + 1, -np.inf)
     np.maximum.at(top, index, fluid[:, -1])

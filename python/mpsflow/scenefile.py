@@ -13,7 +13,7 @@ The format (every table but ``[scene]`` and ``numerics.dt`` optional)::
     [case]
     title = "Dam break"
     description = "..."
-    mirrors = { function = "dam_break", arguments = { spacing = 0.01 } }  # provenance (tests)
+    mirrors = { function = "dam_break", arguments = { spacing = 0.01 } }  # provenance, see Case
 
     [scene]                     # mpsflow.Scene(spacing, dim, wall_layers, free_surface)
     spacing = 0.01              # l0 [m]
@@ -95,7 +95,7 @@ from .probes import REQUIRED, Probe
 from .scene import Box, Polygon, Scene
 
 __all__ = [
-    "Case", "OutputSettings", "load", "loads", "dump", "dumps", "from_dict", "shipped",
+    "Case", "OutputSettings", "RunResult", "load", "loads", "dump", "dumps", "from_dict", "dumps_data", "shipped",
     "MEDIA", "OPTIONS", "INFLOW_KINDS", "FORMAT",
 ]
 
@@ -412,7 +412,8 @@ class Case:
     title, description : str
     mirrors : dict or None
         ``{"function": <name in mpsflow.cases>, "arguments": {...}}``: the case function this case
-        reproduces (provenance; the tests check that both build the same particles).
+        reproduces (provenance; the tests check that both build the same particles for the
+        shipped files). Set it to None when you change a case so that it no longer does.
     """
 
     scene: Scene
