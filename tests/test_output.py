@@ -167,3 +167,17 @@ def test_case_run_and_the_run_command_write_the_outputs(tmp_path):
     path.write_text(text.replace("dim = 2", "dim = 5"))
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 1
     assert main(["run", str(tmp_path / "none.toml"), "--quiet"]) == 1
+
+
+def test_a_run_that_goes_unstable_keeps_its_outputs_and_the_last_good_state(tmp_path):
+    case = scenefile.load("dam_break")
+    case.scene.spacing, case.every = 0.04, 0.01
+    case.options["speed_limit"] = 0.3  # the collapsing column passes 0.3 m/s within ~0.02 s
+    with pytest.raises(mf.UnstableError) as e:
+        case.run(out=tmp_path, until=0.5)
+    front = output.read_csv(tmp_path / "front.csv")
+    assert front["t"][0] == 0 and 0 < front["t"][-1] < e.value.time  # the last good state, recorded
+    sets = ET.parse(tmp_path / "particles.pvd").getroot().find("Collection").findall("DataSet")
+    assert float(sets[-1].get("timestep")) == front["t"][-1]
+    assert meshio.read(tmp_path / sets[-1].get("file")).points.shape[0] > 0
+    assert (tmp_path / "particles.png").stat().st_size > 1000

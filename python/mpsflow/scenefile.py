@@ -491,7 +491,8 @@ class Case:
         InvalidParameterError
             If no end time is given here or in the case.
         UnstableError
-            If the run goes unstable; what was recorded until then stays written.
+            If the run goes unstable; what was recorded until then stays written, and the last
+            good state is recorded (probes and a snapshot) before the error is raised.
         """
         from .output import Recorder
 
@@ -505,8 +506,10 @@ class Case:
         recorder = Recorder(folder, self.probes, vtk_every=self.output.vtk_every or None, csv=self.output.csv, fluid_only=self.output.fluid_only)
         recorder(sim)
         try:
-            sim.run(until=end, progress=progress, every=every, callback=recorder)
-            recorder.finish(sim)
+            try:
+                sim.run(until=end, progress=progress, every=every, callback=recorder)
+            finally:
+                recorder.finish(sim)  # the final state, or the last good one before a failure
         finally:
             if self.output.plot:
                 from . import plots

@@ -37,7 +37,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import inspect
 import math
+import multiprocessing
 import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -48,7 +50,7 @@ import numpy as np
 
 from .errors import MpsError, invalid
 
-__all__ = ["sweep", "summary", "Table", "case_key", "describe"]
+__all__ = ["sweep", "summary", "Table", "case_key", "case_functions", "describe"]
 
 CaseLike = Union[Mapping[str, Any], "Case", str, Path]
 
@@ -113,8 +115,8 @@ def describe(case: CaseLike) -> dict[str, Any]:
     from . import cases as _cases
 
     name = d["case"]
-    if not (isinstance(name, str) and callable(getattr(_cases, name, None)) and not name.startswith("_")):
-        raise invalid("case", name, "the name of a case function of mpsflow.cases (e.g. 'paper_seepage')")
+    if name not in case_functions():
+        raise invalid("case", name, "the name of a case function of mpsflow.cases: " + ", ".join(case_functions()))
     if "until" not in d:
         raise invalid(f"{name}: until", None, "an end time in seconds")
     try:
@@ -122,6 +124,18 @@ def describe(case: CaseLike) -> dict[str, Any]:
     except TypeError:
         raise invalid(f"{name} parameters", d, "plain values (numbers, strings, lists) — name media by string") from None
     return d
+
+
+def case_functions() -> list[str]:
+    """The names of the case functions of :mod:`mpsflow.cases` (those returning a Simulation)
+    that a dict case may name."""
+    from . import cases as _cases
+
+    return [
+        n for n, f in vars(_cases).items()
+        if inspect.isfunction(f) and f.__module__ == _cases.__name__ and not n.startswith("_")
+        and inspect.signature(f).return_annotation in ("Simulation", "'Simulation'")
+    ]
 
 
 def case_key(description: Mapping[str, Any], function: Optional[Callable] = None) -> str:
@@ -217,8 +231,9 @@ def sweep(
         scene file (``{"file": "dam_break", "until": 0.2}``), :class:`~mpsflow.scenefile.Case`
         objects or scene-file paths (see the module documentation).
     processes : int, optional
-        Local worker processes (default ``os.cpu_count()``); 1 runs the cases one after another in
-        this process. Ignored with a ``scheduler``.
+        Local worker processes (default ``os.cpu_count()``), started fresh ("spawn": the
+        ``function`` must be importable by name); 1 runs the cases one after another in this
+        process. Ignored with a ``scheduler``.
     scheduler : str or dask.distributed.Client, optional
         Run on a Dask cluster instead: a scheduler address (``"tcp://host:8786"``, a client is
         opened and closed here) or a connected Client. Needs ``pip install 'mpsflow[cluster]'``;
@@ -285,7 +300,10 @@ def sweep(
         else:
             if processes is not None and not (isinstance(processes, int) and processes >= 1):
                 raise invalid("processes", processes, "None (all cores) or a number of processes ≥ 1")
-            with ProcessPoolExecutor(max_workers=min(processes or os.cpu_count() or 1, len(todo))) as pool:
+            # fresh interpreters (spawn), not forks: a fork of a process whose engine has started
+            # its thread pool would inherit a pool without threads
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(max_workers=min(processes or os.cpu_count() or 1, len(todo)), mp_context=context) as pool:
                 futures = {pool.submit(_run_one, descriptions[k], function): k for k in todo}
                 for future in as_completed(futures):
                     finish(futures[future], future.result())
