@@ -202,3 +202,35 @@ def test_load_finds_files_and_shipped_names_only(tmp_path):
     with pytest.raises(mf.InvalidParameterError) as e:
         sf.loads("[scene\nspacing = 1")
     assert "TOML" in str(e.value)
+
+
+def test_toml_writer_round_trips_plain_data_through_tomllib():
+    tomllib = pytest.importorskip("tomllib")
+    data = {
+        "format": 1,
+        "title": 'quotes " and \\ and\nnewlines, unicode ρ g',
+        "t": {"inf": float("inf"), "small": 1e-300, "neg": -0.1, "big": 2**62, "flag": False, "odd key": [1, 2.5, "x"]},
+        "rows": [{"a": 1, "nested": {"lo": [0.1, 0.2], "deeper": {"k": True}}}, {"a": 2}],
+    }
+    back = tomllib.loads(sf.dumps_data(data))
+    assert back == data
+    assert np.isnan(tomllib.loads(sf.dumps_data({"x": float("nan")}))["x"])
+
+
+def test_a_new_scene_field_is_written_and_read_back_as_plain_data(monkeypatch):
+    import dataclasses
+
+    @dataclasses.dataclass
+    class GrownScene(mf.Scene):
+        sources: list = dataclasses.field(default_factory=list)
+
+    monkeypatch.setattr(sf, "Scene", GrownScene)
+    scene = GrownScene(spacing=0.02)
+    scene.add_tank(mf.Box((0, 0), (0.2, 0.2)))
+    scene.add_water(mf.Box((0, 0), (0.2, 0.1)))
+    scene.sources = [{"kind": "jet", "at": [0.1, 0.15], "speed": 0.4}]
+    case = sf.loads(sf.dumps(scene, dt=1e-3))
+    assert isinstance(case.scene, GrownScene) and case.scene.sources == scene.sources
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(sf.dumps(scene, dt=1e-3).replace("[scene]", "[scene]\nsourcez = 1"))
+    assert e.value.name == "scene.sourcez" and "sources" in e.value.allowed

@@ -26,6 +26,8 @@ def main(args: argparse.Namespace) -> int:
     from mpsflow.errors import MpsError
 
     if args.list or args.case is None:
+        if not args.list:
+            print("mpsflow run: give a scene file or the name of a shipped case:", file=sys.stderr)
         for name, path in scenefile.shipped().items():
             case = scenefile.load(path)
             print(f"{name:18} {case.title}")
