@@ -181,3 +181,16 @@ def test_a_run_that_goes_unstable_keeps_its_outputs_and_the_last_good_state(tmp_
     assert float(sets[-1].get("timestep")) == front["t"][-1]
     assert meshio.read(tmp_path / sets[-1].get("file")).points.shape[0] > 0
     assert (tmp_path / "particles.png").stat().st_size > 1000
+
+
+def test_snapshots_of_a_porous_scene_before_and_after_its_first_step(tmp_path):
+    sim = mf.cases.paper_seepage()  # the block starts full of water
+    before = meshio.read(output.write_snapshot(sim, tmp_path / "a.vtu"))
+    assert len(before.points) == len(sim.kind)
+    if len(sim.porosity) != len(sim.kind):  # not computed before the first step: NaN, not garbage
+        assert np.isnan(before.point_data["porosity"]).all()
+    sim.step(2)
+    after = meshio.read(output.write_snapshot(sim, tmp_path / "b.vtu"))
+    np.testing.assert_allclose(after.point_data["porosity"], sim.porosity)
+    n = sim.porosity[sim.fluid]
+    assert n.min() < 1 and n.max() == 1  # gravel in the block, free water in the reservoir

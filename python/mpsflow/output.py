@@ -79,18 +79,23 @@ def _pad3(a: np.ndarray) -> np.ndarray:
 def snapshot_fields(sim: Any, fluid_only: bool = False) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """The points (N, 3) [m] and point data of a snapshot: ``velocity`` (N, 3) [m/s],
     ``speed`` [m/s], ``pressure`` [Pa], ``kind`` (0 fluid, 1 wall, 2 dummy, 3 inflow),
-    ``porosity`` and ``number_density``."""
+    ``porosity`` and ``number_density`` (quantities of the last step: NaN before the first step
+    where the engine has not computed them yet)."""
     kind = np.asarray(sim.kind)
     keep = kind == FLUID if fluid_only else np.ones(len(kind), dtype=bool)
     v = _pad3(np.asarray(sim.velocities)[keep])
-    nd = np.asarray(sim.number_density, dtype=float)
+
+    def per_step(values: Any) -> np.ndarray:
+        a = np.asarray(values, dtype=float)
+        return a[keep] if len(a) == len(kind) else np.full(int(keep.sum()), np.nan)
+
     data = {
         "velocity": v,
         "speed": np.linalg.norm(v, axis=1),
         "pressure": np.asarray(sim.pressure, dtype=float)[keep],
         "kind": kind[keep].astype(np.int32),
-        "porosity": np.asarray(sim.porosity, dtype=float)[keep],
-        "number_density": nd[keep] if len(nd) == len(kind) else np.zeros(int(keep.sum())),
+        "porosity": per_step(sim.porosity),
+        "number_density": per_step(sim.number_density),
     }
     return _pad3(np.asarray(sim.positions)[keep]), data
 
