@@ -194,3 +194,18 @@ def test_snapshots_of_a_porous_scene_before_and_after_its_first_step(tmp_path):
     np.testing.assert_allclose(after.point_data["porosity"], sim.porosity)
     n = sim.porosity[sim.fluid]
     assert n.min() < 1 and n.max() == 1  # gravel in the block, free water in the reservoir
+
+
+@pytest.mark.parametrize("name", sorted(scenefile.shipped()))
+def test_every_shipped_case_runs_a_few_steps_and_writes_its_outputs(name, tmp_path):
+    case = scenefile.load(name)
+    result = case.run(out=tmp_path, until=3 * case.dt)
+    assert result.simulation.steps == 3
+    for probe in case.probes:
+        series = output.read_csv(tmp_path / f"{probe.name}.csv")
+        assert series["t"][0] == 0 and series["t"][-1] == pytest.approx(3 * case.dt)
+        assert all(np.isfinite(v).any() for v in series.values()), probe.name
+    if case.output.vtk_every:
+        sets = ET.parse(tmp_path / "particles.pvd").getroot().find("Collection").findall("DataSet")
+        assert len(sets) == 2 and float(sets[-1].get("timestep")) == pytest.approx(3 * case.dt)  # the start and the end
+    assert (tmp_path / "particles.png").exists() == case.output.plot
