@@ -672,7 +672,8 @@ def dumps(case: Union[Case, Scene], dt: Optional[float] = None, **kwargs: Any) -
         raise invalid("dt/kwargs", (dt, kwargs), "nothing besides a Case (they are for a Scene)")
     if not isinstance(case, Case):
         raise invalid("case", type(case).__name__, "an mpsflow.scenefile.Case or an mpsflow.Scene")
-    header = f"# mpsflow scene file ({case.title or case.name})\n"
+    label = (case.title or case.name).splitlines()[0] if (case.title or case.name).strip() else "case"
+    header = f"# mpsflow scene file ({label})\n"
     return header + dumps_data(case.to_dict())
 
 
