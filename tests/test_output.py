@@ -20,7 +20,7 @@ def tiny_tank(**kw):
 
 def test_snapshots_read_back_with_meshio_and_the_pvd_lists_each_with_its_time(tmp_path):
     sim = tiny_tank()
-    rec = output.Recorder(tmp_path, probes=[mf.Probe("front", "surge_front")], vtk_every=0.02)
+    rec = output.Recorder(tmp_path, probes=[probes.SurgeFront(name="front")], vtk_every=0.02)
     rec(sim)
     sim.run(until=0.06, every=0.01, callback=rec)
     rec.finish(sim)
@@ -61,7 +61,7 @@ def test_fluid_only_snapshots_hold_the_fluid(tmp_path):
 
 def test_csv_series_hold_every_record_scalar_and_profile(tmp_path):
     sim = tiny_tank()
-    ps = [mf.Probe("depth", "depth", {"x": 0.12}), mf.Probe("speed", "speed"), mf.Probe("surface", "free_surface")]
+    ps = [probes.Depth(0.12, name="depth"), probes.Speed(), probes.FreeSurface(name="surface"), probes.SurfaceProfile([0.02, 0.1, 0.5])]
     rec = output.Recorder(tmp_path, probes=ps)
     rec(sim)
     sim.run(until=0.04, every=0.01, callback=rec)
@@ -75,6 +75,10 @@ def test_csv_series_hold_every_record_scalar_and_profile(tmp_path):
     assert list(surface) == ["t", "x", "h"]
     assert len(surface["t"]) == 5 * 6  # six columns of water at every record
     np.testing.assert_allclose(surface["x"][:6], 0.02 + 0.04 * np.arange(6))
+    # fixed sections: one row per section per record, NaN where a section holds no fluid
+    fixed = output.read_csv(tmp_path / "surface_profile.csv")
+    np.testing.assert_allclose(fixed["x"], np.tile([0.02, 0.1, 0.5], 5))
+    assert np.isnan(fixed["h"][2::3]).all() and fixed["h"][0] == pytest.approx(0.12)
     np.testing.assert_array_equal(depth["h"], rec.series["depth"]["h"])  # CSV and memory agree
     assert rec.last()["depth.h"] == depth["h"][-1]
 
@@ -103,7 +107,7 @@ def test_free_surface_of_a_tank_at_rest_is_its_depth():
     sim.run(until=0.1)
     x, h = probes.free_surface(sim)
     assert len(x) == 20 and np.all(np.abs(h - 0.2) < 0.5 * 0.02)  # still at rest, within l0/2
-    assert probes.depth(sim, 0.2) == pytest.approx(h[9:11].max(), abs=1e-12)
+    assert probes.Depth(0.2)(sim) == pytest.approx(h[9:11].max(), abs=1e-12)
 
 
 def _is_png(path):
@@ -184,7 +188,7 @@ def test_a_run_that_goes_unstable_keeps_its_outputs_and_the_last_good_state(tmp_
 
 
 def test_snapshots_of_a_porous_scene_before_and_after_its_first_step(tmp_path):
-    sim = mf.cases.paper_seepage()  # the block starts full of water
+    sim = mf.cases.paper_seepage(inflow="reservoir", initial="full")  # the block starts full of water
     before = meshio.read(output.write_snapshot(sim, tmp_path / "a.vtu"))
     assert len(before.points) == len(sim.kind)
     if len(sim.porosity) != len(sim.kind):  # not computed before the first step: NaN, not garbage

@@ -45,8 +45,11 @@ def test_shipped_file_builds_the_particles_and_numerics_of_its_case_function(nam
     assert (sim.scene.inflow is None) == (case.scene.inflow is None)
     if sim.scene.inflow is not None:
         assert sim.scene.inflow.keys() == case.scene.inflow.keys()
-        for key in sim.scene.inflow:
-            np.testing.assert_allclose(case.scene.inflow[key], sim.scene.inflow[key], rtol=0, atol=1e-12)
+        for key, value in sim.scene.inflow.items():
+            if isinstance(value, str) or value is None:  # kind, side; optional keys left out
+                assert case.scene.inflow[key] == value, key
+            else:
+                np.testing.assert_allclose(case.scene.inflow[key], value, rtol=0, atol=1e-12)
     assert sim.scene.outflow == case.scene.outflow
     assert sim.scene.periodic == case.scene.periodic
     assert sim.scene.free_surface == case.scene.free_surface
@@ -77,7 +80,10 @@ OPTIONS = {"formulation": "mps_basic", "gravity": [0.0, -9.8], "viscosity": 1.5e
 
 def test_round_trip_builder_to_toml_to_scene_builds_identical_particles(tmp_path):
     scene = _full_scene()
-    probes = [mf.Probe("front", "surge_front"), mf.Probe("p", "pressure", {"at": [0.1, 0.05], "radius": 0.03}), mf.Probe("prof", "velocity_profile", {"x": 0.1})]
+    probes = [mf.probes.SurgeFront(name="front"), mf.probes.Pressure([0.1, 0.05], radius=0.03, name="p"),
+              mf.probes.VelocityProfile(0.1, name="prof"), mf.probes.Discharge(0.2, band=0.04, direction=-1, name="q"),
+              mf.probes.HydraulicGradient(0.3, mf.probes.Depth(0.05), 0.25, name="i"),
+              mf.probes.SurfaceProfile([0.05, 0.15, 0.25], name="surface")]
     output = sf.OutputSettings(folder="here", vtk_every=0.1, fluid_only=True, csv=False, plot=True)
     path = sf.dump(scene, tmp_path / "full.toml", dt=7e-4, options=OPTIONS, until=0.5, every=0.01, probes=probes, output=output, title="all of it")
     case = sf.load(path)
@@ -92,7 +98,8 @@ def test_round_trip_builder_to_toml_to_scene_builds_identical_particles(tmp_path
     assert case.scene.domain == scene.domain and case.scene.periodic == scene.periodic
     assert case.dt == 7e-4 and case.options == OPTIONS
     assert (case.until, case.every, case.title, case.name) == (0.5, 0.01, "all of it", "full")
-    assert case.probes == probes and case.output == output
+    assert [(p.name, p.kind, p.params) for p in case.probes] == [(p.name, p.kind, p.params) for p in probes]
+    assert [type(p) for p in case.probes] == [type(p) for p in probes] and case.output == output
     # and the text is a fixed point: writing the loaded case gives the same file
     assert sf.dumps(case) == path.read_text()
     # identical options: the engine resolves them to the same parameters
@@ -125,6 +132,56 @@ def test_an_inflow_of_a_new_kind_is_written_generically_and_read_once_registered
     with pytest.raises(mf.InvalidParameterError) as e:
         sf.loads(text.replace("layers = 3", "layers = 3, speed = 2"))
     assert e.value.name == "scene.inflow.speed"
+
+
+def _buffer_scene(speed=None):
+    scene = mf.Scene(spacing=0.02)
+    scene.add_wall(mf.Box((-0.1, -0.08), (0.5, 0.0)))
+    scene.add_water(mf.Box((0.0, 0.0), (0.3, 0.12)))
+    scene.add_inflow(x=0.3, level=0.12, side="right", speed=speed)
+    scene.add_outflow(x=-0.1, side="left")
+    scene.set_domain(mf.Box((-0.2, -0.3), (0.5, 0.5)))
+    return scene
+
+
+def test_round_trip_of_a_buffer_inflow_and_its_inflow_shape():
+    for speed in (None, 0.05):
+        scene = _buffer_scene(speed)
+        text = sf.dumps(scene, dt=1e-3)
+        assert 'kind = "inflow"' in text and 'kind = "buffer"' in text
+        assert ("speed" in text) == (speed is not None)  # None is left out (TOML has no null)
+        case = sf.loads(text)
+        assert case.scene.inflow == scene.inflow  # the optional keys back as None
+        assert case.scene.shapes == scene.shapes
+        np.testing.assert_equal(case.scene.inflow_input(), scene.inflow_input())  # NaN: speed extrapolated
+        a, b = scene.build(), case.scene.build()
+        for key in a:
+            assert np.array_equal(a[key], b[key]), key
+        assert sf.dumps(case) == text
+    text = sf.dumps(_buffer_scene(), dt=1e-3)
+    start = text.index('inflow = {')
+    no_inflow = text[:start] + text[text.index("\n", start) + 1:]
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(no_inflow)  # an inflow shape without its buffer
+    assert e.value.name == "scene.shapes[2].kind" and "buffer" in e.value.allowed
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(text.replace('side = "right"', 'side = "up"'))
+    assert e.value.name == "scene.inflow.side" and "'left'" in e.value.allowed
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(text.replace("level = 0.12, ", ""))
+    assert e.value.name == "scene.inflow.level" and e.value.allowed == "required"
+
+
+def test_the_seepage_file_records_the_probes_of_seepage_probes():
+    case = sf.load("paper_seepage")
+    sim = mf.cases.paper_seepage()
+    ours = {p.name: p for p in case.probes}
+    for name, probe in mf.probes.seepage_probes(sim).items():
+        mine = ours[name]
+        assert type(mine) is type(probe) and mine.params.keys() == probe.params.keys(), name
+        for key, value in probe.params.items():
+            np.testing.assert_allclose(mine.params[key], value, rtol=0, atol=1e-12, err_msg=f"{name}.{key}")
+        assert mine(sim) == pytest.approx(probe(sim), abs=1e-12, nan_ok=True)
 
 
 BAD = [

@@ -8,21 +8,22 @@ Quick look::
     print(sim.surge_front())
 """
 
-from . import media
+from . import media, probes
 from .errors import InvalidParameterError, MpsError, UnstableError
 from .media import Medium
+from .probes import steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
 from .simulation import Simulation
 from . import cases
-from . import output, plots, probes, scenefile
+from . import output, plots, scenefile
 from .probes import Probe
 from .scenefile import Case
 from .sweep import sweep
 
 __all__ = [
-    "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases",
+    "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases", "probes", "steady",
     "MpsError", "InvalidParameterError", "UnstableError",
     "FLUID", "WALL", "DUMMY", "INFLOW",
-    "scenefile", "Case", "probes", "Probe", "output", "plots", "sweep",
+    "scenefile", "Case", "Probe", "output", "plots", "sweep",
 ]
 __version__ = "0.1.0"

@@ -12,7 +12,7 @@ writer: binary, zlib-compressed, read by ParaView and by ``meshio.read``).
 
 Typical use, through :meth:`mpsflow.scenefile.Case.run` or by hand::
 
-    rec = Recorder("out", probes=[Probe("front", "surge_front")], vtk_every=0.05)
+    rec = Recorder("out", probes=[probes.SurgeFront(name="front")], vtk_every=0.05)
     rec(sim)                                   # the initial state
     sim.run(until=1.0, every=0.01, callback=rec)
     rec.finish(sim)                            # the final state, if not recorded yet
@@ -169,7 +169,9 @@ class Recorder:
         ``particles_NNNNNN.vtu`` snapshots and ``particles.pvd``. The CSV files and the .pvd of
         an earlier run in the same folder are removed first.
     probes : sequence of Probe
-        What to measure at every call.
+        What to measure at every call (any :mod:`mpsflow.probes` probe; its names a CSV file, so
+        no ``/``). The recorder writes ``probe.measure(sim)``; it leaves the probe's own series
+        (``probe.times``, ``probe.values``, filled by ``sim.run(probes=...)``) alone.
     vtk_every : float, optional
         Interval between snapshots [s of simulated time]; None or 0: no snapshots. A snapshot is
         written at the first call at or after each multiple of it (so make it a multiple of the
@@ -200,7 +202,12 @@ class Recorder:
     ) -> None:
         if vtk_every is not None and not (isinstance(vtk_every, (int, float)) and math.isfinite(vtk_every) and vtk_every >= 0):
             raise invalid("vtk_every", vtk_every, "None, 0 (no snapshots) or an interval > 0 s")
+        if not all(isinstance(p, Probe) for p in probes):
+            raise invalid("probes", probes, "mpsflow.probes probes")
         names = [p.name for p in probes]
+        for name in names:
+            if not (isinstance(name, str) and name not in ("", ".", "..") and not any(c in name for c in "/\\\0")):
+                raise invalid("probe name", name, "a name usable as a file name (no '/', '\\')")
         if len(set(names)) != len(names):
             raise invalid("probes", names, "probes with distinct names")
         if folder is None and (csv and probes or vtk_every):

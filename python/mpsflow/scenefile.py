@@ -22,9 +22,11 @@ The format (every table but ``[scene]`` and ``numerics.dt`` optional)::
     free_surface = true
     domain = { lo = [-0.1, -0.1], hi = [0.7, 0.6] }         # Scene.set_domain
     outflow = { x = -0.1, side = "left" }                    # Scene.add_outflow
-    inflow = { lo = [...], hi = [...], level = 0.25 }        # the reservoir (Scene.add_reservoir)
+    inflow = { kind = "buffer", x = 0.27, level = 0.25, floor = 0.0, side = "right", length = 0.04 }
+    # ^ Scene.add_inflow (optional keys speed, across), or Scene.add_reservoir:
+    # inflow = { kind = "reservoir", lo = [...], hi = [...], level = 0.25 }
 
-    [[scene.shapes]]            # in order: kind = "water" | "solid" | "tank" | "open_tank"
+    [[scene.shapes]]            # in order: kind = "water" | "solid" | "tank" | "open_tank" | "inflow"
     kind = "open_tank"
     lo = [0.0, 0.0]
     hi = [0.6, 0.45]
@@ -48,9 +50,15 @@ The format (every table but ``[scene]`` and ``numerics.dt`` optional)::
     until = 1.0                 # end time [s]
     every = 0.01                # record probes every ... s of simulated time
 
-    [[probes]]                  # kinds: mpsflow.probes.KINDS
+    [[probes]]                  # kinds: mpsflow.probes.KINDS, parameters: its Probe.parameters
     name = "front"
     kind = "surge_front"
+
+    [[probes]]
+    name = "u_middle"
+    kind = "mean_velocity"      # mpsflow.probes.MeanVelocity(x, axis, band, direction)
+    x = 0.135
+    direction = -1
 
     [output]
     folder = "dam_break-output" # relative to the working directory; `mpsflow run --out` overrides
@@ -65,7 +73,11 @@ path (``scene.shapes[1].hi``), the value and what is allowed.
 Extending: a Scene field without its own entry here is written and read back as plain data
 (numbers, strings, booleans, lists, tables); a new kind of inflow (``scene.inflow["kind"]``) is
 written generically and is read back once it has an entry in :data:`INFLOW_KINDS` (its keys and
-their types); a new probe kind is an entry in :data:`mpsflow.probes.KINDS`.
+their types); a new probe kind is a class in :data:`mpsflow.probes.KINDS`.
+
+A buffer inflow (:meth:`Scene.add_inflow`) is the ``[scene.inflow]`` table (``kind = "buffer"``)
+and its particles an ``"inflow"`` shape, in the shapes' order, as ``Scene`` holds them; an
+``"inflow"`` shape needs a buffer inflow.
 
 TOML is read with the standard library's ``tomllib`` (Python ≥ 3.11) or its backport ``tomli``
 (the same parser, a dependency on older Pythons); it is written by the small emitter here
@@ -91,7 +103,7 @@ from . import media as _media
 from .errors import InvalidParameterError, invalid
 from .media import Medium
 from .probes import KINDS as PROBE_KINDS
-from .probes import REQUIRED, Probe
+from .probes import REQUIRED, Probe, make
 from .scene import Box, Polygon, Scene
 
 __all__ = [
@@ -127,14 +139,21 @@ OPTIONS: dict[str, Any] = {
 int, bool, ``"vector"`` (one component per axis) or a tuple of the allowed strings. (A test checks
 this list against the engine's.)"""
 
-INFLOW_KINDS: dict[str, dict[str, str]] = {
+INFLOW_KINDS: dict[str, dict[str, Any]] = {
     "reservoir": {"lo": "vector", "hi": "vector", "level": "float"},
+    "buffer": {
+        "x": "float", "level": "float", "floor": "float", "side": ("right", "left"), "length": "float",
+        "speed": ("float", None), "across": ("floats", None),
+    },
 }
 """Inflow kinds a scene file may hold in ``[scene.inflow]``: kind → key → type (``"float"``,
-``"int"``, ``"bool"``, ``"str"``, ``"vector"``). ``scene.inflow`` is stored as given; a dict
-without a ``"kind"`` key is a reservoir (:meth:`Scene.add_reservoir`)."""
+``"int"``, ``"bool"``, ``"str"``, ``"vector"``, ``"floats"`` (a list of numbers) or a tuple of
+the allowed strings); ``(type, None)`` marks an optional key, None when absent (TOML has no null,
+so a None is not written). ``scene.inflow`` is stored as given: ``"reservoir"`` is
+:meth:`Scene.add_reservoir`, ``"buffer"`` :meth:`Scene.add_inflow`; a table without a ``kind``
+key is a reservoir."""
 
-_SHAPES = ("water", "solid", "tank", "open_tank")
+_SHAPES = ("water", "solid", "tank", "open_tank", "inflow")
 _SCENE_KEYS = ("spacing", "dim", "wall_layers", "free_surface", "shapes", "zones", "periodic", "domain", "inflow", "outflow")
 
 
@@ -198,9 +217,17 @@ def _vector(value: Any, path: str, dim: int) -> list[float]:
     return [_number(v, f"{path}[{k}]") for k, v in enumerate(value)]
 
 
+def _floats(value: Any, path: str) -> list[float]:
+    if not isinstance(value, list) or not value:
+        raise invalid(path, value, "a non-empty array of numbers")
+    return [_number(v, f"{path}[{k}]") for k, v in enumerate(value)]
+
+
 def _typed(value: Any, path: str, kind: Any, dim: int) -> Any:
     if kind == "vector":
         return _vector(value, path, dim)
+    if kind == "floats":
+        return _floats(value, path)
     if kind in (float, "float"):
         return _number(value, path)
     if kind in (int, "int"):
@@ -289,6 +316,8 @@ def _scene(value: Any, path: str = "scene") -> Scene:
             scene.add_water(box)
         elif kind == "solid":
             scene.add_wall(box)
+        elif kind == "inflow":  # the particles of a buffer inflow (checked with [scene.inflow] below)
+            scene.shapes.append(("inflow", box))
         else:
             scene.add_tank(box, open_top=kind == "open_tank")
     for k, z in enumerate(_array(t.get("zones", []), f"{path}.zones")):
@@ -307,6 +336,12 @@ def _scene(value: Any, path: str = "scene") -> Scene:
         _wrap(q, lambda: scene.add_porous_zone(shape, medium))
     if "inflow" in t:
         scene.inflow = _inflow(t["inflow"], f"{path}.inflow", dim)
+    buffers = [k for k, (what, _) in enumerate(scene.shapes) if what == "inflow"]
+    buffer = scene.inflow is not None and scene.inflow.get("kind") == "buffer"
+    if buffers and not buffer:
+        raise invalid(f"{path}.shapes[{buffers[0]}].kind", "inflow", "a shape of a buffer inflow: [scene.inflow] with kind = \"buffer\"")
+    if buffer and len(buffers) != 1:
+        raise invalid(f"{path}.shapes", f"{len(buffers)} inflow shapes", "one shape of kind \"inflow\" (the buffer's particles, Scene.add_inflow)")
     if "outflow" in t:
         ot = _table(t["outflow"], f"{path}.outflow", ("x", "side"), ("x",))
         x = _number(ot["x"], f"{path}.outflow.x")
@@ -331,10 +366,14 @@ def _inflow(value: Any, path: str, dim: int) -> dict:
     _str(kind, f"{path}.kind", tuple(INFLOW_KINDS))
     spec = INFLOW_KINDS[kind]
     keys = tuple(spec) + ("kind",)
-    _table(value, path, keys, tuple(spec))
-    out: dict[str, Any] = {}
+    optional = {k for k, t in spec.items() if isinstance(t, tuple) and len(t) == 2 and t[1] is None}
+    _table(value, path, keys, tuple(k for k in spec if k not in optional))
+    out: dict[str, Any] = {"kind": kind}  # Scene's inflow dicts always name their kind
     for key, v in value.items():  # the order of the file, as the dict was written
-        out[key] = v if key == "kind" else _typed(v, f"{path}.{key}", spec[key], dim)
+        if key != "kind":
+            out[key] = _typed(v, f"{path}.{key}", spec[key][0] if key in optional else spec[key], dim)
+    for key in spec:  # then the optional keys left out, as None (the order of Scene's dict)
+        out.setdefault(key, None)
     return out
 
 
@@ -355,13 +394,20 @@ def _probes(value: Any, path: str, dim: int) -> list[Probe]:
         spec = PROBE_KINDS[kind].parameters
         _table(p, q, ("name", "kind") + tuple(spec), ("kind",) + tuple(k2 for k2, (_, d) in spec.items() if d is REQUIRED))
         params = {key: _typed(v, f"{q}.{key}", spec[key][0], dim) for key, v in p.items() if key not in ("name", "kind")}
-        name = _str(p.get("name", f"{kind}_{k}"), f"{q}.name")
-        probes.append(_wrap(q, lambda: Probe(name, kind, params)))
+        name = _probe_name(p.get("name", f"{kind}_{k}"), f"{q}.name")
+        probes.append(_wrap(q, lambda: make(kind, name=name, **params)))
     names = [p.name for p in probes]
     for k, name in enumerate(names):
         if name in names[:k]:
             raise invalid(f"{path}[{k}].name", name, "a name no other probe has")
     return probes
+
+
+def _probe_name(value: Any, path: str) -> str:
+    name = _str(value, path)
+    if not (name and all(c.isalnum() or c in "_-" for c in name)):
+        raise invalid(path, name, "a non-empty name of letters, digits, '_' and '-' (it names a CSV file)")
+    return name
 
 
 # ----------------------------------------------------------------------------- the case
@@ -561,8 +607,8 @@ def _scene_data(scene: Scene) -> dict[str, Any]:
     d: dict[str, Any] = {"spacing": scene.spacing, "dim": scene.dim, "wall_layers": scene.wall_layers, "free_surface": bool(scene.free_surface)}
     if scene.domain is not None:
         d["domain"] = {"lo": list(scene.domain.lo), "hi": list(scene.domain.hi)}
-    if scene.inflow is not None:
-        d["inflow"] = _plain_value(scene.inflow)
+    if scene.inflow is not None:  # None values (optional keys left out) are not written
+        d["inflow"] = {k: _plain_value(v) for k, v in scene.inflow.items() if v is not None}
     if scene.outflow is not None:
         o = scene.outflow
         if set(o) != {"axis", "position", "side"} or o["axis"] != 0 or o["side"] not in (-1.0, 1.0):
