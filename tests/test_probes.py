@@ -100,6 +100,7 @@ def test_the_same_probes_record_in_run_and_write_csv_in_a_recorder(tmp_path):
     np.testing.assert_array_equal(output.read_csv(tmp_path / "speed.csv")["rms"][1:], speed.values[:, 1])
     assert by_name["surface"].values.shape == (4, 3)
     assert list(output.read_csv(tmp_path / "particles.csv")) == ["t", "fluid", "added", "removed", "absorbed"]
+    assert all(type(v) is int for v in by_name["particles"].measure(sim).values())  # plain ints (JSON, sweep rows)
     assert (tmp_path / "discharge@0.05.csv").exists()
     profile = by_name["profile"]
     assert len(profile.values) == 4 and len(profile.values[0]) == 2  # (z, u) per record

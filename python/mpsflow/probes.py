@@ -514,6 +514,9 @@ class Particles(Probe):
         added, removed = sim.open_boundary_counts
         return np.array([int(_fluid(sim).sum()), int(added), int(removed), int(sim.absorbed_at_inflow)], dtype=np.int64)
 
+    def _columns(self, value: Any) -> dict:
+        return {c: int(v) for c, v in zip(self.columns, value)}
+
 
 KINDS: dict[str, type[Probe]] = {
     cls.kind: cls
