@@ -170,6 +170,12 @@ def test_round_trip_of_a_buffer_inflow_and_its_inflow_shape():
     with pytest.raises(mf.InvalidParameterError) as e:
         sf.loads(text.replace("level = 0.12, ", ""))
     assert e.value.name == "scene.inflow.level" and e.value.allowed == "required"
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(text.replace("length = 0.08", "length = 0.1"))  # the shape no longer the buffer's region
+    assert e.value.name == "scene.shapes[2]" and "hi = [0.4, 0.12]" in e.value.allowed
+    with pytest.raises(mf.InvalidParameterError) as e:
+        sf.loads(text.replace("length = 0.08", "length = 0.02"))  # checked as Scene.add_inflow checks it
+    assert e.value.name == "scene.inflow.length" and "2 spacings" in e.value.allowed
 
 
 def test_the_seepage_file_records_the_probes_of_seepage_probes():

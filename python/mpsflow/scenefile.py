@@ -342,6 +342,14 @@ def _scene(value: Any, path: str = "scene") -> Scene:
         raise invalid(f"{path}.shapes[{buffers[0]}].kind", "inflow", "a shape of a buffer inflow: [scene.inflow] with kind = \"buffer\"")
     if buffer and len(buffers) != 1:
         raise invalid(f"{path}.shapes", f"{len(buffers)} inflow shapes", "one shape of kind \"inflow\" (the buffer's particles, Scene.add_inflow)")
+    if buffer:  # the checks of Scene.add_inflow, and its shape is the buffer's region
+        assert scene.inflow is not None
+        made = Scene(spacing=spacing, dim=dim, wall_layers=wall_layers)
+        _wrap(f"{path}.inflow", lambda: made.add_inflow(**{k: v for k, v in scene.inflow.items() if k != "kind"}))
+        region, given = made.shapes[0][1], scene.shapes[buffers[0]][1]
+        if not all(abs(a - b) <= 1e-9 for a, b in zip(region.lo + region.hi, given.lo + given.hi)):
+            raise invalid(f"{path}.shapes[{buffers[0]}]", {"lo": list(given.lo), "hi": list(given.hi)},
+                          f"the buffer's region lo = {list(region.lo)}, hi = {list(region.hi)} (from [{path}.inflow])")
     if "outflow" in t:
         ot = _table(t["outflow"], f"{path}.outflow", ("x", "side"), ("x",))
         x = _number(ot["x"], f"{path}.outflow.x")
