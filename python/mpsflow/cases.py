@@ -179,12 +179,14 @@ def paper_seepage(
     dim: int = 2,
     width: float = 0.15,
     initial: str = "dupuit",
+    outflow: float | None = None,
     **options: Any,
 ) -> Simulation:
     """The seepage box of Izumi & Mizuta (2018): a porous block L = 0.27 m long and 0.30 m high on
     a floor, filled with ``medium`` (default gravel 1). At its right face the water depth is held
     at ``h2``; the water leaves through the left face in a free outfall onto an apron ``apron``
-    long and is removed past its end. ``initial``: the water in the block at t = 0 — "dupuit"
+    long and is removed past its end (or past ``x = outflow`` [m], e.g. −l0 to remove it as soon as
+    it leaves the block, with no falling jet). ``initial``: the water in the block at t = 0 — "dupuit"
     (default): below the Dupuit parabola h(x) = √(h1² + (h2² − h1²) x/L) with h1 = 0.3 h2, close to
     the steady state, so that it is reached sooner; "full": up to h2 everywhere. L and h2 are
     rounded to whole spacings, as is the slab's width (exact at the paper's l0 = 0.01 m; ``sim.info`` has the values used).
@@ -238,7 +240,7 @@ def paper_seepage(
         scene.add_reservoir(box((L, 0), (right, height + 0.1)), level=h2)
     else:
         scene.add_inflow(x=L, level=h2, side="right", length=upstream, across=None if dim == 2 else (0.0, width))
-    scene.add_outflow(x=-apron, side="left")
+    scene.add_outflow(x=-apron if outflow is None else outflow, side="left")
     if dim == 2:
         scene.set_domain(Box((-apron - 0.1, -thick - 0.3), (right + thick + 0.05, height + 0.4)))
     else:
