@@ -258,10 +258,15 @@ def test_buffer_and_reservoir_inflows_give_the_same_steady_flow():
 
 @pytest.mark.slow
 def test_3d_slab_matches_2d():
-    runs = {dim: run_seepage("gravel1", 0.24, spacing=0.02, dim=dim, max_time=60.0) for dim in (2, 3)}
+    # l0 = 0.02 m (3-D at 0.01 m is ~60k particles); both dimensions remove the water just past
+    # the block face (outflow at −l0, apron 4 l0 under it for the wall's support): in 3-D at this
+    # resolution the thin falling sheet of a free outfall went through the apron's floor (health
+    # error at t = 0.7–0.9 s), and the block's flow does not depend on where the outfall ends
+    runs = {dim: run_seepage("gravel1", 0.24, spacing=0.02, dim=dim, max_time=40.0, apron=0.08, outflow=-0.02) for dim in (2, 3)}
     u2, u3 = runs[2].u_middle, runs[3].u_middle
-    print(f"l0 0.02: u_middle 2-D {u2:.4f}, 3-D slab {u3:.4f} ({u3 / u2 - 1:+.1%}); steady {runs[2].steady_time}, {runs[3].steady_time} s")
+    print(f"l0 0.02: u_middle 2-D {u2:.4f}, 3-D slab {u3:.4f} ({u3 / u2 - 1:+.1%}); q {runs[2].discharge:.3e}, {runs[3].discharge:.3e}; "
+          f"steady {runs[2].steady_time}, {runs[3].steady_time} s; 3-D wall {runs[3].wall_time:.0f} s, {runs[3].particles} particles")
     assert runs[3].converged
-    # the slab's side walls carry no friction for filtration flow at ν/n: the flow is 2-D, and
-    # the 10 % covers the coarser number density near the side walls
+    # the slab's side walls carry no friction for filtration flow at ν/n, so the flow is 2-D;
+    # the 10 % is what the coarse 3-D lattice (8 particles across) is held to
     assert abs(u3 / u2 - 1) <= 0.10

@@ -22,7 +22,7 @@ class Simulation:
         dt: float,
         media: Sequence[tuple[float, float, float, float]] = ...,
         zones: Sequence[tuple[str, Sequence[float], int]] = ...,
-        inflow: Optional[tuple[Sequence[float], Sequence[float], float]] = ...,
+        inflow: Optional[tuple[str, Sequence[float]]] = ...,
         outflow: Optional[tuple[int, float, float]] = ...,
         **options: Any,
     ) -> None: ...
@@ -63,7 +63,11 @@ class Simulation:
     @property
     def phase_times(self) -> dict[str, float]: ...
     @property
+    def effect_times(self) -> dict[str, float]: ...
+    @property
     def open_boundary_counts(self) -> tuple[int, int]: ...
+    @property
+    def absorbed_at_inflow(self) -> int: ...
     def velocity_profile(
         self, position: float, axis: int, width: float, across: int, bin: float
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.uint64]]: ...

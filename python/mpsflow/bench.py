@@ -1,4 +1,6 @@
-"""Benchmarks (not tests): ``python -m mpsflow.bench engine|accuracy [--quick] [--out FILE]``.
+"""Benchmarks (not tests): ``python -m mpsflow.bench engine|accuracy|effects [--quick] [--out FILE]``.
+
+``effects`` shows what each optional effect costs (see :func:`effects`).
 
 ``accuracy`` measures what accuracy costs: error against an exact solution or an experiment, and
 wall time, as one knob changes (time step, spacing, Laplacian radius, CG tolerance,
@@ -180,6 +182,67 @@ def accuracy(quick: bool, out: str) -> None:
         f.write(table + "\n")
 
 
+def effects(quick: bool, steps: int, out: str) -> list[dict]:
+    """What each effect costs: the 2-D dam break (l0 = 0.005 m) as the plain scene, and variants
+    that add one effect (a porous zone of free water, n = 1, a = b = 0, so the flow is the same; an
+    outflow plane the water never reaches) or take one away (shifting, collision, viscosity).
+    All variants live in one process and are stepped round-robin, ``repeats`` times ``steps``
+    steps each, so the machine's noise hits them alike; the table gives the median time per step,
+    its ratio to the plain scene, and the time the engine spent in each optional effect."""
+    import copy
+    import statistics
+
+    import mpsflow as mf
+
+    spacing = 0.01 if quick else 0.005
+    base = mf.cases.dam_break(spacing=spacing)
+    dt = base.dt
+
+    def variant(add_zone: bool = False, add_outflow: bool = False, **options):
+        scene = copy.deepcopy(base.scene)
+        if add_zone:
+            lo, hi = (0.0, 0.0), (scene.shapes[-1][1].hi[0], scene.shapes[-1][1].hi[1])
+            scene.add_porous_zone(mf.Box(lo, hi), mf.Medium(porosity=1.0, a=0.0, b=0.0, name="free water zone"))
+        if add_outflow:
+            scene.add_outflow(x=-1.0, side="left")
+        return mf.Simulation(scene, dt=dt, **options)
+
+    sims = {
+        "plain (gravity, viscosity, collision, shifting)": variant(),
+        "+ porous zone (n = 1, a = b = 0)": variant(add_zone=True),
+        "+ outflow plane": variant(add_outflow=True),
+        "- shifting": variant(shifting=0.0),
+        "- collision": variant(collision=False),
+        "- viscosity": variant(viscosity=0.0),
+    }
+    repeats = 3 if quick else 5
+    samples: dict[str, list[float]] = {k: [] for k in sims}
+    for sim in sims.values():
+        sim.step(2)
+    for _ in range(repeats):
+        for name, sim in sims.items():
+            start = time.perf_counter()
+            sim.step(steps)
+            samples[name].append((time.perf_counter() - start) / steps)
+    plain = statistics.median(samples[next(iter(sims))])
+    rows = []
+    for name, sim in sims.items():
+        per_step = statistics.median(samples[name])
+        total = sum(sim.phase_times[k] for k in PHASES)
+        rows.append({"variant": name, "ms_per_step": 1e3 * per_step, "ratio": per_step / plain, "effects": sim.effects,
+                     "effect_share": {k: v / total for k, v in sim.effect_times.items()}})
+    lines = [f"2-D dam break, l0 = {spacing} m, {len(base.positions)} particles; median of {repeats} × {steps} steps, round-robin in one process", "",
+             "| variant | ms/step | ratio to plain | viscosity | porous | collision | shifting | open boundaries |", "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        share = " | ".join(f"{100 * r['effect_share'][k]:.1f} %" for k in ("viscosity", "porous_resistance", "collision", "shifting", "open_boundaries"))
+        lines.append(f"| {r['variant']} | {r['ms_per_step']:.2f} | {r['ratio']:.3f} | {share} |")
+    table = "\n".join(lines)
+    print(table)
+    with open(out, "w") as f:
+        f.write(table + "\n")
+    return rows
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "_case":
@@ -187,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(run_case(dim, spacing, threads, steps)))
         return
     parser = argparse.ArgumentParser(prog="python -m mpsflow.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=["engine", "accuracy"])
+    parser.add_argument("what", choices=["engine", "accuracy", "effects"])
     parser.add_argument("--quick", action="store_true", help="fewer, coarser cases")
     parser.add_argument("--steps", type=int, default=100, help="steps timed per case (default 100)")
     parser.add_argument("--out", default=None, help="where to write the Markdown table (default bench-WHAT.md)")
@@ -195,6 +258,8 @@ def main(argv: list[str] | None = None) -> None:
     out = args.out or f"bench-{args.what}.md"
     if args.what == "engine":
         engine(args.quick, args.steps, out)
+    elif args.what == "effects":
+        effects(args.quick, args.steps, out)
     else:
         accuracy(args.quick, out)
 

@@ -61,6 +61,10 @@ class Simulation:
                 scene.wall_layers,
                 f"at least {math.ceil(radius - 1e-9)} layers to cover the effective radius {radius} l0",
             )
+        porous_only = sorted(k for k in ("resistance", "porosity_smoothing", "resistance_gravity") if k in options)
+        if porous_only and not scene.zones:
+            raise invalid(porous_only[0], options[porous_only[0]],
+                          "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs")
         for key in ("gravity", "body_force"):
             if key in options:
                 options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
@@ -171,6 +175,13 @@ class Simulation:
     def open_boundary_counts(self) -> tuple[int, int]:
         """Fluid particles added to the reservoir (inflow) and removed at the outflow so far."""
         return self._engine.open_boundary_counts
+
+    @property
+    def effect_times(self) -> dict[str, float]:
+        """Seconds spent so far in each optional effect (viscosity, porous_resistance, collision,
+        shifting, open_boundaries), inside the phases of :attr:`phase_times`; an effect the scene
+        does not call for runs no code and stays at 0."""
+        return self._engine.effect_times
 
     @property
     def absorbed_at_inflow(self) -> int:

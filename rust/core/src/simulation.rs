@@ -31,6 +31,18 @@ pub struct PhaseTimes {
     pub correction: Duration,
 }
 
+/// Wall-clock time spent in each optional effect, summed over all steps (inside the phases of
+/// [`PhaseTimes`]): zero for the effects a scene does not call for, which run no code.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EffectTimes {
+    pub viscosity: Duration,
+    pub porous: Duration,
+    pub collision: Duration,
+    pub shifting: Duration,
+    /// Inflow and outflow bookkeeping (buffer update, top-up, removal).
+    pub open_boundaries: Duration,
+}
+
 /// A running simulation: the particles, their parameters, and reusable work arrays.
 pub struct Simulation<const D: usize> {
     pub particles: Particles<D>,
@@ -63,6 +75,7 @@ pub struct Simulation<const D: usize> {
     steps: u64,
     last_solve: SolveStats,
     times: PhaseTimes,
+    effect_times: EffectTimes,
     extra_neighbor_searches: u64,
     cg_iterations: u64,
     // work arrays, kept between steps to avoid allocation
@@ -116,6 +129,9 @@ impl<const D: usize> Simulation<D> {
             _ => Vec::new(),
         };
         let n = scene.particles.len();
+        if !scene.free_surface {
+            require_no_free_surface(&scene, &params)?;
+        }
         Ok(Simulation {
             kernel_density: KernelConstants::from_lattice(D, l0, params.number_density_radius * l0),
             kernel_laplacian: KernelConstants::from_lattice(D, l0, params.laplacian_radius * l0),
@@ -142,6 +158,7 @@ impl<const D: usize> Simulation<D> {
             steps: 0,
             last_solve: SolveStats::default(),
             times: PhaseTimes::default(),
+            effect_times: EffectTimes::default(),
             extra_neighbor_searches: 0,
             cg_iterations: 0,
             number_density: vec![0.0; n],
@@ -186,6 +203,10 @@ impl<const D: usize> Simulation<D> {
     }
     pub fn phase_times(&self) -> PhaseTimes {
         self.times
+    }
+    /// Time spent in each optional effect so far.
+    pub fn effect_times(&self) -> EffectTimes {
+        self.effect_times
     }
     /// Neighbour searches beyond the one per step, done because a particle moved more than half
     /// the skin between the last search and the explicit step.
@@ -250,6 +271,7 @@ impl<const D: usize> Simulation<D> {
         }
         self.time += self.params.dt;
         self.steps += 1;
+        let t = Instant::now();
         let before = (self.removed, self.generated, self.absorbed);
         if let Some(outflow) = self.outflow {
             self.removed += outflow.remove(&mut self.particles) as u64;
@@ -265,6 +287,9 @@ impl<const D: usize> Simulation<D> {
         }
         if before != (self.removed, self.generated, self.absorbed) {
             self.build_position.clear(); // indices changed: the neighbour list is stale
+        }
+        if self.effects.inflow || self.effects.outflow {
+            self.effect_times.open_boundaries += t.elapsed();
         }
         Ok(())
     }
@@ -333,6 +358,7 @@ impl<const D: usize> Simulation<D> {
         self.times.neighbors += t.elapsed();
         let t = Instant::now();
         if self.effects.porous {
+            let t = Instant::now();
             assign_media(&self.particles.position, &self.zones, &mut self.particles.medium);
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             let re = self.kernel_density.re;
@@ -341,10 +367,13 @@ impl<const D: usize> Simulation<D> {
             for i in 0..self.correction_step.len() {
                 self.correction_step[i] = self.local.factor(i) * dt;
             }
+            self.effect_times.porous += t.elapsed();
         }
         if self.effects.viscosity {
+            let t = Instant::now();
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             viscous_acceleration(&stencil, &self.kernel_laplacian, &self.particles.velocity, self.params.viscosity, &mut self.acceleration);
+            self.effect_times.viscosity += t.elapsed();
         }
         let body = self.params.gravity + self.params.body_force;
         let g = self.params.resistance_gravity;
@@ -374,6 +403,7 @@ impl<const D: usize> Simulation<D> {
         self.times.neighbors += t.elapsed();
         let t = Instant::now();
         if let Some(c) = self.params.collision {
+            let t = Instant::now();
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             velocity_after_collision(&stencil, &self.particles.velocity, c.distance_ratio * l0, c.restitution, &mut self.work);
             let p = &mut self.particles;
@@ -384,6 +414,7 @@ impl<const D: usize> Simulation<D> {
                     self.domain.wrap(&mut p.position[i]);
                 }
             }
+            self.effect_times.collision += t.elapsed();
         }
         self.times.explicit += t.elapsed();
 
@@ -474,6 +505,7 @@ impl<const D: usize> Simulation<D> {
             }
         }
         if self.effects.shifting {
+            let t = Instant::now();
             // particles next to the free surface are not shifted
             self.near_surface.clone_from(&self.on_surface);
             for i in 0..self.on_surface.len() {
@@ -492,11 +524,40 @@ impl<const D: usize> Simulation<D> {
                     self.domain.wrap(&mut p.position[i]);
                 }
             }
+            self.effect_times.shifting += t.elapsed();
         }
         self.times.correction += t.elapsed();
         Ok(())
     }
 
+}
+
+/// A scene declared without a free surface (a closed duct) must have none: every fluid particle
+/// needs the full number density at the start (n ≥ β n0). Water with air above it cannot run
+/// without free-surface detection — it would be held by a pressure equation with no Dirichlet
+/// condition.
+fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters<D>) -> Result<()> {
+    let l0 = scene.spacing;
+    let kernel = KernelConstants::from_lattice(D, l0, params.number_density_radius * l0);
+    let mut list = NeighborList::default();
+    list.build(&scene.particles.position, &scene.domain, kernel.re, false);
+    let stencil = Stencil { positions: &scene.particles.position, kinds: &scene.particles.kind, domain: &scene.domain, neighbors: &list, parallel: false };
+    let mut n = vec![0.0; scene.particles.len()];
+    stencil.number_density(&kernel, &mut n);
+    let open: Vec<usize> = (0..n.len()).filter(|&i| scene.particles.kind[i] == Kind::Fluid && n[i] < params.surface_threshold * kernel.n0).collect();
+    if let Some(&i) = open.first() {
+        return Err(MpsError::invalid(
+            "free_surface",
+            "False",
+            format!(
+                "True: {} water particles have a free surface (the first at {:?}, number density {:.3} n0) — only a closed, full domain runs without free-surface detection",
+                open.len(),
+                scene.particles.position[i].as_slice(),
+                n[i] / kernel.n0
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// The operators' view of the particles (a free function so that other fields stay borrowable).

@@ -477,6 +477,18 @@ impl Simulation {
         d.set_item("cg_iterations", cg)?;
         Ok(d)
     }
+    /// Seconds spent in each optional effect since the start (zero for effects that do not run).
+    #[getter]
+    fn effect_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let t = with_sim!(&self.engine, s, s.effect_times());
+        let d = PyDict::new(py);
+        d.set_item("viscosity", t.viscosity.as_secs_f64())?;
+        d.set_item("porous_resistance", t.porous.as_secs_f64())?;
+        d.set_item("collision", t.collision.as_secs_f64())?;
+        d.set_item("shifting", t.shifting.as_secs_f64())?;
+        d.set_item("open_boundaries", t.open_boundaries.as_secs_f64())?;
+        Ok(d)
+    }
 
     /// Binned velocity profile across the section x[axis] = position: (coordinate, velocity, count).
     #[pyo3(signature = (position, axis, width, across, bin))]
