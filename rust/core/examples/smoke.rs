@@ -27,6 +27,6 @@ fn main() {
             break;
         }
     }
-    let front = mpsflow_core::probes::surge_front(&sim.particles, 0).unwrap();
+    let front = mpsflow_core::probes::surge_front(&sim.particles, 0).unwrap().unwrap();
     println!("dam t={:.3} front {front:.3} {:?} in {:?} times {:?} rebuilds {}", sim.time(), sim.last_solve(), t.elapsed(), sim.phase_times(), sim.extra_neighbor_searches());
 }

@@ -52,6 +52,11 @@ struct Grid<const D: usize> {
     periodic: [bool; D],
 }
 
+/// The most cells of a grid over `n` particles (see `Grid::new`).
+fn max_cells(n: usize) -> f64 {
+    (8 * n).max(1 << 16) as f64
+}
+
 /// The cells along one axis that a search visits, before wrapping: `lo..=hi` (`full`: every cell
 /// of a periodic axis once, no culling along it).
 #[derive(Debug, Clone, Copy)]
@@ -62,28 +67,39 @@ struct Span {
 }
 
 impl<const D: usize> Grid<D> {
-    /// Cells at least `cell` wide; along periodic axes they tile the period exactly.
+    /// Cells at least `cell` wide; along periodic axes they tile the period exactly. A grid of more
+    /// than `max_cells(n)` cells (a huge domain, particles far apart) gets wider cells instead, so
+    /// that its memory stays O(N): the search is slower then, never wrong.
     fn new(positions: &[SVector<f64, D>], domain: &Domain<D>, cell: f64) -> Self {
         let mut origin = SVector::<f64, D>::zeros();
         let mut size = SVector::<f64, D>::zeros();
         let mut count = [1usize; D];
         let mut periodic = [false; D];
+        let mut extent = [0.0f64; D];
         for k in 0..D {
             if domain.periodic[k] {
-                let l = domain.length(k);
-                count[k] = ((l / cell).floor() as usize).max(1);
                 origin[k] = domain.bounds.lo[k];
-                size[k] = l / count[k] as f64;
+                extent[k] = domain.length(k);
                 periodic[k] = true;
             } else {
                 let (lo, hi) = positions
                     .iter()
+                    .filter(|x| x[k].is_finite())
                     .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| (lo.min(x[k]), hi.max(x[k])));
                 let (lo, hi) = if lo.is_finite() { (lo, hi) } else { (0.0, 0.0) };
-                count[k] = (((hi - lo) / cell).floor() as usize + 1).max(1);
                 origin[k] = lo;
-                size[k] = cell;
+                extent[k] = if (hi - lo).is_finite() { hi - lo } else { 0.0 };
             }
+        }
+        let cells = |c: f64, k: usize| if periodic[k] { (extent[k] / c).floor().max(1.0) } else { (extent[k] / c).floor() + 1.0 };
+        let limit = max_cells(positions.len());
+        let mut cell = cell;
+        while (0..D).map(|k| cells(cell, k)).product::<f64>() > limit {
+            cell *= 2.0;
+        }
+        for k in 0..D {
+            count[k] = cells(cell, k) as usize;
+            size[k] = if periodic[k] { extent[k] / count[k] as f64 } else { cell };
         }
         let inverse_size = size.map(|s| 1.0 / s);
         Grid { origin, size, inverse_size, count, periodic }

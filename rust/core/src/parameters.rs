@@ -10,6 +10,13 @@ use crate::pressure::SourceTerm;
 use crate::pressure::solver::{Preconditioner, SolverOptions};
 use nalgebra::SVector;
 
+/// The most worker threads a simulation may ask for.
+pub const MAX_THREADS: usize = 1024;
+
+/// The most CG iterations per pressure solve (a bound, so that a solve that cannot converge
+/// stops in reasonable time).
+pub const MAX_CG_ITERATIONS: usize = 100_000;
+
 /// All parameters. Radii are multiples of the particle spacing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Parameters<const D: usize> {
@@ -168,11 +175,14 @@ impl<const D: usize> Parameters<D> {
         if !(self.solver.rel_tolerance > 0.0 && self.solver.rel_tolerance < 1.0) {
             return Err(MpsError::invalid("cg_tolerance", self.solver.rel_tolerance, "a relative tolerance in (0, 1)"));
         }
-        if self.solver.max_iterations == 0 {
-            return Err(MpsError::invalid("cg_max_iterations", 0, "at least 1"));
+        if !(1..=MAX_CG_ITERATIONS).contains(&self.solver.max_iterations) {
+            return Err(MpsError::invalid("cg_max_iterations", self.solver.max_iterations, format!("from 1 to {MAX_CG_ITERATIONS}")));
         }
         non_negative("speed_limit", self.health.speed_limit)?;
         positive("max_courant", self.health.max_courant)?;
+        if self.threads > MAX_THREADS {
+            return Err(MpsError::invalid("threads", self.threads, format!("a number of worker threads from 0 (all cores) to {MAX_THREADS}")));
+        }
         if !(self.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.neighbor_skin)) {
             return Err(MpsError::invalid("neighbor_skin", self.neighbor_skin, "a value in spacings within [0, 2]"));
         }

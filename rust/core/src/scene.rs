@@ -48,8 +48,8 @@ impl<const D: usize> Scene<D> {
         }
         for k in 0..D {
             let (lo, hi) = (self.domain.bounds.lo[k], self.domain.bounds.hi[k]);
-            if !(lo.is_finite() && hi.is_finite() && hi > lo) {
-                return Err(MpsError::invalid(format!("domain axis {k}"), format!("[{lo}, {hi}]"), "finite bounds with hi > lo"));
+            if !(lo.is_finite() && hi.is_finite() && hi > lo && (hi - lo).is_finite()) {
+                return Err(MpsError::invalid(format!("domain axis {k}"), format!("[{lo}, {hi}]"), "finite bounds with hi > lo and a finite length"));
             }
             if self.domain.periodic[k] && self.domain.length(k) < 3.0 * self.spacing {
                 return Err(MpsError::invalid(

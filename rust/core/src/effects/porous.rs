@@ -45,6 +45,9 @@ impl Medium {
                 return Err(MpsError::invalid(name(f), v, "a finite value ≥ 0"));
             }
         }
+        if !self.inertia_coefficient().is_finite() {
+            return Err(MpsError::invalid(name("porosity"), self.porosity, "a porosity giving a finite inertia coefficient C_r = 1 + γ(1 − n)/n"));
+        }
         Ok(())
     }
 }
@@ -191,6 +194,10 @@ mod tests {
         assert!(bad.validate(3).unwrap_err().to_string().contains("media[3].porosity"));
         let bad = Medium { b: -1.0, ..Medium::FREE_WATER };
         assert!(bad.validate(0).unwrap_err().to_string().contains("media[0].b"));
+        // a porosity so small that C_r overflows
+        let bad = Medium { porosity: 5e-324, ..Medium::FREE_WATER };
+        assert!(!bad.inertia_coefficient().is_finite());
+        assert!(bad.validate(1).unwrap_err().to_string().contains("media[1].porosity"));
     }
 }
 
