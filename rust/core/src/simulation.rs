@@ -14,7 +14,7 @@ use crate::kernel::KernelConstants;
 use crate::neighbors::NeighborList;
 use crate::operators::Stencil;
 use crate::parameters::Parameters;
-use crate::particles::Particles;
+use crate::particles::{Kind, Particles};
 use crate::pressure::solver::{SolveStats, solve};
 use crate::pressure::{self, NO_ROW, SourceTerm};
 use crate::scene::Scene;
@@ -72,6 +72,8 @@ pub struct Simulation<const D: usize> {
     saved_velocity: Vec<SVector<f64, D>>,
     saved_pressure: Vec<f64>,
     build_position: Vec<SVector<f64, D>>,
+    /// The rest of the state before the current step, put back if it fails (see `keep_outputs`).
+    kept: Kept<D>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -144,6 +146,7 @@ impl<const D: usize> Simulation<D> {
             saved_velocity: Vec::with_capacity(n),
             saved_pressure: Vec::with_capacity(n),
             build_position: Vec::with_capacity(n),
+            kept: Kept::default(),
         })
     }
 
@@ -212,6 +215,7 @@ impl<const D: usize> Simulation<D> {
         self.saved_position.clone_from(&self.particles.position);
         self.saved_velocity.clone_from(&self.particles.velocity);
         self.saved_pressure.clone_from(&self.particles.pressure);
+        self.keep_outputs();
         let outcome = match self.pool.take() {
             Some(pool) => {
                 let r = pool.install(|| self.step_inner());
@@ -235,6 +239,7 @@ impl<const D: usize> Simulation<D> {
             self.particles.position.clone_from(&self.saved_position);
             self.particles.velocity.clone_from(&self.saved_velocity);
             self.particles.pressure.clone_from(&self.saved_pressure);
+            self.restore_outputs();
             return Err(MpsError::Unstable { step: self.steps + 1, time: self.time + self.params.dt, particle, cause });
         }
         self.time += self.params.dt;
@@ -343,6 +348,11 @@ impl<const D: usize> Simulation<D> {
             }
         }
         self.times.explicit += t.elapsed();
+
+        // a runaway step (Δt far too large) can fling particles to infinity: stop before the search
+        if let Some(i) = (0..self.particles.len()).find(|&i| self.particles.position[i].iter().any(|v| !v.is_finite())) {
+            return Err((i, Cause::NonFinite { quantity: "position" }));
+        }
 
         // 2. neighbours at r*: one search per step serves collision, number density, pressure
         //    equation and gradient
@@ -461,4 +471,160 @@ impl<const D: usize> Simulation<D> {
 /// The operators' view of the particles (a free function so that other fields stay borrowable).
 fn stencil_of<'a, const D: usize>(p: &'a Particles<D>, domain: &'a Domain<D>, neighbors: &'a NeighborList, parallel: bool) -> Stencil<'a, D> {
     Stencil { positions: &p.position, kinds: &p.kind, domain, neighbors, parallel }
+}
+
+/// What a step changes besides positions, velocities and pressure, kept so that a failed step
+/// leaves no trace: the outputs of the last good step, the neighbour list's positions, the counters.
+#[derive(Debug, Clone, Default)]
+struct Kept<const D: usize> {
+    number_density: Vec<f64>,
+    on_surface: Vec<bool>,
+    porosity: Vec<f64>,
+    build_position: Vec<SVector<f64, D>>,
+    last_solve: SolveStats,
+    cg_iterations: u64,
+    extra_neighbor_searches: u64,
+}
+
+impl<const D: usize> Simulation<D> {
+    fn keep_outputs(&mut self) {
+        let k = &mut self.kept;
+        k.number_density.clone_from(&self.number_density);
+        k.on_surface.clone_from(&self.on_surface);
+        k.porosity.clone_from(&self.local.porosity);
+        k.build_position.clone_from(&self.build_position);
+        (k.last_solve, k.cg_iterations, k.extra_neighbor_searches) = (self.last_solve, self.cg_iterations, self.extra_neighbor_searches);
+    }
+
+    /// After a failed step: the outputs, counters and neighbour list of the last good step.
+    fn restore_outputs(&mut self) {
+        let k = &self.kept;
+        self.number_density.clone_from(&k.number_density);
+        self.on_surface.clone_from(&k.on_surface);
+        self.local.porosity.clone_from(&k.porosity);
+        (self.last_solve, self.cg_iterations, self.extra_neighbor_searches) = (k.last_solve, k.cg_iterations, k.extra_neighbor_searches);
+        if self.build_position != k.build_position {
+            if k.build_position.is_empty() {
+                self.build_position.clear();
+            } else {
+                let radius = (self.params.number_density_radius.max(self.params.laplacian_radius) + self.params.neighbor_skin) * self.spacing;
+                self.neighbors.build(&k.build_position, &self.domain, radius, false);
+                self.build_position.clone_from(&k.build_position);
+            }
+        }
+    }
+}
+
+/// Everything of a [`Simulation`] that carries over from one step to the next, as plain data: with
+/// [`Simulation::state`] and [`Simulation::restore`] a run can be checkpointed and resumed (in a new
+/// simulation of the same scene and parameters) bit for bit as if it had not been interrupted.
+///
+/// Not in it, because each step recomputes it before use: the media of the zones' particles'
+/// neighbours (`a`, `b`, `C_r`), the correction factors, the near-surface mask of the shifting, the
+/// work arrays. In it although a step recomputes them: the outputs of the last step (number
+/// density, free-surface flags, porosity), so that a restored simulation reads the same. The
+/// neighbour list is rebuilt from the positions it was built at (`neighbor_positions`), which gives
+/// the same list in the same order: the next step's viscous term then sums in the same order.
+/// Wall-clock phase times are not kept.
+#[derive(Debug, Clone, PartialEq)]
+pub struct State<const D: usize> {
+    pub time: f64,
+    pub steps: u64,
+    pub position: Vec<SVector<f64, D>>,
+    pub velocity: Vec<SVector<f64, D>>,
+    /// The pressure of the last step: also the warm start of the next pressure solve.
+    pub pressure: Vec<f64>,
+    pub kind: Vec<Kind>,
+    pub medium: Vec<u16>,
+    /// Fluid particles generated at the inflow and removed at the outflow so far.
+    pub generated: u64,
+    pub removed: u64,
+    /// Positions the neighbour list was built at (empty: the list is stale and is rebuilt).
+    pub neighbor_positions: Vec<SVector<f64, D>>,
+    pub number_density: Vec<f64>,
+    pub on_surface: Vec<bool>,
+    /// Local porosity of the last step (empty before the first step or without porous zones).
+    pub porosity: Vec<f64>,
+    pub last_solve: SolveStats,
+    pub cg_iterations: u64,
+    pub extra_neighbor_searches: u64,
+}
+
+impl<const D: usize> Simulation<D> {
+    /// The state that carries over between steps (see [`State`]).
+    pub fn state(&self) -> State<D> {
+        let p = &self.particles;
+        State {
+            time: self.time,
+            steps: self.steps,
+            position: p.position.clone(),
+            velocity: p.velocity.clone(),
+            pressure: p.pressure.clone(),
+            kind: p.kind.clone(),
+            medium: p.medium.clone(),
+            generated: self.generated,
+            removed: self.removed,
+            neighbor_positions: self.build_position.clone(),
+            number_density: self.number_density.clone(),
+            on_surface: self.on_surface.clone(),
+            porosity: if self.effects.porous { self.local.porosity.clone() } else { Vec::new() },
+            last_solve: self.last_solve,
+            cg_iterations: self.cg_iterations,
+            extra_neighbor_searches: self.extra_neighbor_searches,
+        }
+    }
+
+    /// Puts back a state taken by [`Simulation::state`] from a simulation of the same scene and
+    /// parameters. Checks that it is consistent (equal lengths, finite values, media of this
+    /// scene); on an error the simulation is unchanged.
+    pub fn restore(&mut self, state: State<D>) -> Result<()> {
+        let n = state.position.len();
+        for (name, len) in [("velocity", state.velocity.len()), ("pressure", state.pressure.len()), ("kind", state.kind.len()), ("medium", state.medium.len())] {
+            if len != n {
+                return Err(MpsError::invalid(format!("state {name}"), format!("{len} values"), format!("one per particle ({n})")));
+            }
+        }
+        if !(state.time.is_finite() && state.time >= 0.0) {
+            return Err(MpsError::invalid("state time", state.time, "a finite time ≥ 0 s"));
+        }
+        if !state.neighbor_positions.is_empty() && state.neighbor_positions.len() != n {
+            return Err(MpsError::invalid("state neighbor_positions", format!("{} positions", state.neighbor_positions.len()), format!("none or one per particle ({n})")));
+        }
+        let finite = |v: &SVector<f64, D>| v.iter().all(|c| c.is_finite());
+        for (name, values) in [("position", &state.position), ("velocity", &state.velocity), ("neighbor_positions", &state.neighbor_positions)] {
+            if let Some(i) = values.iter().position(|v| !finite(v)) {
+                return Err(MpsError::invalid(format!("state {name}[{i}]"), format!("{:?}", values[i].as_slice()), "finite components"));
+            }
+        }
+        if let Some(i) = state.pressure.iter().position(|v| !v.is_finite()) {
+            return Err(MpsError::invalid(format!("state pressure[{i}]"), state.pressure[i], "a finite pressure"));
+        }
+        if let Some(i) = state.medium.iter().position(|&m| m as usize >= self.media.len()) {
+            return Err(MpsError::invalid(format!("state medium[{i}]"), state.medium[i], format!("a medium of this scene (below {})", self.media.len())));
+        }
+        if state.kind.iter().all(|&k| k != Kind::Fluid) {
+            return Err(MpsError::invalid("state kind", "no fluid particle", "at least one fluid particle"));
+        }
+        self.particles = Particles { position: state.position, velocity: state.velocity, pressure: state.pressure, kind: state.kind, medium: state.medium };
+        self.time = state.time;
+        self.steps = state.steps;
+        self.generated = state.generated;
+        self.removed = state.removed;
+        if state.neighbor_positions.is_empty() {
+            self.build_position.clear();
+        } else {
+            let radius = (self.params.number_density_radius.max(self.params.laplacian_radius) + self.params.neighbor_skin) * self.spacing;
+            self.neighbors.build(&state.neighbor_positions, &self.domain, radius, false);
+            self.build_position = state.neighbor_positions;
+        }
+        self.number_density = state.number_density;
+        self.on_surface = state.on_surface;
+        if self.effects.porous {
+            self.local.porosity = state.porosity;
+        }
+        self.last_solve = state.last_solve;
+        self.cg_iterations = state.cg_iterations;
+        self.extra_neighbor_searches = state.extra_neighbor_searches;
+        Ok(())
+    }
 }
