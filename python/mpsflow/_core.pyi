@@ -69,6 +69,10 @@ class Simulation:
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64], npt.NDArray[np.uint64]]: ...
     def mean_velocity(self, position: float, axis: int, width: float) -> Optional[float]: ...
     def surge_front(self, axis: int) -> Optional[float]: ...
+    def state(self) -> dict[str, Any]:
+        """The state that carries over between steps (arrays and numbers), for checkpoints."""
+    def restore(self, state: dict[str, Any]) -> None:
+        """Puts back a ``state()`` of a simulation of the same scene and parameters."""
 
 def build_particles(
     dim: int,

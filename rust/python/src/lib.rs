@@ -5,13 +5,13 @@ use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
 use mpsflow_core::pressure::SourceTerm;
-use mpsflow_core::pressure::solver::Preconditioner;
+use mpsflow_core::pressure::solver::{Preconditioner, SolveStats};
+use mpsflow_core::simulation::State;
 use mpsflow_core::scene::SceneBuilder;
 use mpsflow_core::{Aabb, Domain, Kind, MpsError, Parameters, Particles, Scene, probes};
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
-use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -80,7 +80,11 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
             }
         }
     }
-    let mut p = match get("formulation").map(|v| v.extract::<String>()).transpose()?.as_deref() {
+    // an option that must be a string (one of a few names)
+    let text = |key: &str| -> PyResult<Option<String>> {
+        get(key).map(|v| v.extract::<String>().map_err(|_| invalid(key, v.to_string(), "a string (one of the names listed in help(mpsflow.Simulation))"))).transpose()
+    };
+    let mut p = match text("formulation")?.as_deref() {
         None | Some("standard") => Parameters::<D>::standard(dt),
         Some("paper") => Parameters::<D>::paper(dt),
         Some("mps_basic") => Parameters::<D>::mps_basic(dt),
@@ -96,10 +100,10 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     set!("density", f64, p.density);
     set!("viscosity", f64, p.viscosity);
     if let Some(v) = get("gravity") {
-        p.gravity = vector("gravity", &v.extract::<Vec<f64>>()?)?;
+        p.gravity = vector("gravity", &v.extract::<Vec<f64>>().map_err(|_| invalid("gravity", v.to_string(), "a vector of floats"))?)?;
     }
     if let Some(v) = get("body_force") {
-        p.body_force = vector("body_force", &v.extract::<Vec<f64>>()?)?;
+        p.body_force = vector("body_force", &v.extract::<Vec<f64>>().map_err(|_| invalid("body_force", v.to_string(), "a vector of floats"))?)?;
     }
     set!("number_density_radius", f64, p.number_density_radius);
     set!("laplacian_radius", f64, p.laplacian_radius);
@@ -109,13 +113,13 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     set!("clip_negative_pressure", bool, p.clip_negative_pressure);
     let mut weight = 0.01;
     set!("mixed_source_weight", f64, weight);
-    match get("source_term").map(|v| v.extract::<String>()).transpose()?.as_deref() {
+    match text("source_term")?.as_deref() {
         None => {}
         Some("number_density") => p.source_term = SourceTerm::NumberDensity,
         Some("mixed") => p.source_term = SourceTerm::Mixed { weight },
         Some(other) => return Err(invalid("source_term", other, "'number_density' (paper) or 'mixed' (Tanaka & Masunaga 2010)")),
     }
-    match get("gradient").map(|v| v.extract::<String>()).transpose()?.as_deref() {
+    match text("gradient")?.as_deref() {
         None => {}
         Some("own") => p.gradient = GradientReference::Own,
         Some("min") => p.gradient = GradientReference::NeighborMinimum,
@@ -127,7 +131,7 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     set!("collision_distance", f64, c.distance_ratio);
     set!("restitution", f64, c.restitution);
     p.collision = collision.then_some(Collision { ..c });
-    match get("preconditioner").map(|v| v.extract::<String>()).transpose()?.as_deref() {
+    match text("preconditioner")?.as_deref() {
         None => {}
         Some("ic0") => p.solver.preconditioner = Preconditioner::IncompleteCholesky,
         Some("mic0") => p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 },
@@ -142,7 +146,7 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega };
     }
     set!("shifting", f64, p.shifting);
-    match get("resistance").map(|v| v.extract::<String>()).transpose()?.as_deref() {
+    match text("resistance")?.as_deref() {
         None => {}
         Some("explicit") => p.resistance = Resistance::Explicit,
         Some("semi_implicit") => p.resistance = Resistance::SemiImplicit,
@@ -472,11 +476,7 @@ impl Simulation {
         across: usize,
         bin: f64,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u64>>)> {
-        let dim = self.dim();
-        if axis >= dim || across >= dim || axis == across {
-            return Err(PyValueError::new_err(format!("axis = {axis}, across = {across} are not allowed: two different axes below {dim}")));
-        }
-        let prof = with_sim!(&self.engine, s, probes::velocity_profile(&s.particles, axis, position, width, across, bin));
+        let prof = with_sim!(&self.engine, s, probes::velocity_profile(&s.particles, axis, position, width, across, bin)).map_err(|e| to_py(py, e))?;
         Ok((
             prof.iter().map(|r| r.0).collect::<Vec<_>>().into_pyarray(py),
             prof.iter().map(|r| r.1).collect::<Vec<_>>().into_pyarray(py),
@@ -485,15 +485,96 @@ impl Simulation {
     }
 
     /// Mean velocity component along `axis` of the fluid within width/2 of the section (None if empty).
-    fn mean_velocity(&self, position: f64, axis: usize, width: f64) -> Option<f64> {
-        with_sim!(&self.engine, s, probes::mean_velocity(&s.particles, axis, position, width))
+    fn mean_velocity(&self, py: Python<'_>, position: f64, axis: usize, width: f64) -> PyResult<Option<f64>> {
+        with_sim!(&self.engine, s, probes::mean_velocity(&s.particles, axis, position, width)).map_err(|e| to_py(py, e))
     }
 
     /// Largest coordinate along `axis` of the fluid particles.
-    fn surge_front(&self, axis: usize) -> Option<f64> {
-        with_sim!(&self.engine, s, probes::surge_front(&s.particles, axis))
+    fn surge_front(&self, py: Python<'_>, axis: usize) -> PyResult<Option<f64>> {
+        with_sim!(&self.engine, s, probes::surge_front(&s.particles, axis)).map_err(|e| to_py(py, e))
+    }
+
+    /// The state that carries over between steps (for checkpoints), as a dict of numpy arrays and
+    /// numbers; `restore` puts it back.
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        with_sim!(&self.engine, s, state_dict(py, &s.state()))
+    }
+
+    /// Puts back a state from `state()` of a simulation of the same scene and parameters.
+    fn restore(&mut self, py: Python<'_>, state: &Bound<'_, PyDict>) -> PyResult<()> {
+        with_sim!(&mut self.engine, s, {
+            let st = state_from_dict::<D>(state)?;
+            s.restore(st).map_err(|e| to_py(py, e))
+        })
     }
 }
+
+fn state_dict<'py, const D: usize>(py: Python<'py>, st: &State<D>) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("time", st.time)?;
+    d.set_item("steps", st.steps)?;
+    d.set_item("positions", to_array2(py, &st.position))?;
+    d.set_item("velocities", to_array2(py, &st.velocity))?;
+    d.set_item("pressure", st.pressure.clone().into_pyarray(py))?;
+    d.set_item("kinds", st.kind.iter().map(|&k| k as u8).collect::<Vec<u8>>().into_pyarray(py))?;
+    d.set_item("medium", st.medium.clone().into_pyarray(py))?;
+    d.set_item("generated", st.generated)?;
+    d.set_item("removed", st.removed)?;
+    d.set_item("neighbor_positions", to_array2(py, &st.neighbor_positions))?;
+    d.set_item("number_density", st.number_density.clone().into_pyarray(py))?;
+    d.set_item("on_surface", st.on_surface.clone().into_pyarray(py))?;
+    d.set_item("porosity", st.porosity.clone().into_pyarray(py))?;
+    let solve = &st.last_solve;
+    d.set_item("solve_counts", vec![solve.unknowns as u64, solve.nonzeros as u64, solve.iterations as u64].into_pyarray(py))?;
+    d.set_item("solve_residual", solve.relative_residual)?;
+    d.set_item("cg_iterations", st.cg_iterations)?;
+    d.set_item("extra_neighbor_searches", st.extra_neighbor_searches)?;
+    Ok(d)
+}
+
+fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> {
+    fn item<'py, T: for<'a> FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
+        let v = d.get_item(key)?.ok_or_else(|| invalid("state", format!("no '{key}'"), &format!("a state dict with '{key}' ({what})")))?;
+        v.extract::<T>().map_err(|_| invalid(&format!("state {key}"), format!("a {}", v.get_type()), what))
+    }
+    let positions = |key: &str| -> PyResult<Vec<SVector<f64, D>>> {
+        let a: PyReadonlyArray2<'_, f64> = item(d, key, &format!("a float64 array of shape (N, {D})"))?;
+        vectors::<D>(&format!("state {key}"), &a, None)
+    };
+    let codes: PyReadonlyArray1<'_, u8> = item(d, "kinds", "a uint8 array")?;
+    let kind = codes
+        .as_array()
+        .iter()
+        .enumerate()
+        .map(|(i, &k)| Kind::from_code(k).ok_or_else(|| invalid(&format!("state kinds[{i}]"), k, "0 (fluid), 1 (wall), 2 (dummy) or 3 (inflow)")))
+        .collect::<PyResult<Vec<_>>>()?;
+    let floats = |key: &str| -> PyResult<Vec<f64>> { Ok(item::<PyReadonlyArray1<'_, f64>>(d, key, "a float64 array")?.as_array().to_vec()) };
+    let counts: Vec<u64> = item::<PyReadonlyArray1<'_, u64>>(d, "solve_counts", "a uint64 array of 3")?.as_array().to_vec();
+    if counts.len() != 3 {
+        return Err(invalid("state solve_counts", format!("{} values", counts.len()), "unknowns, nonzeros, iterations"));
+    }
+    Ok(State {
+        time: item(d, "time", "a float")?,
+        steps: item(d, "steps", "an integer ≥ 0")?,
+        position: positions("positions")?,
+        velocity: positions("velocities")?,
+        pressure: floats("pressure")?,
+        kind,
+        medium: item::<PyReadonlyArray1<'_, u16>>(d, "medium", "a uint16 array")?.as_array().to_vec(),
+        generated: item(d, "generated", "an integer ≥ 0")?,
+        removed: item(d, "removed", "an integer ≥ 0")?,
+        neighbor_positions: positions("neighbor_positions")?,
+        number_density: floats("number_density")?,
+        on_surface: item::<PyReadonlyArray1<'_, bool>>(d, "on_surface", "a bool array")?.as_array().to_vec(),
+        porosity: floats("porosity")?,
+        last_solve: SolveStats { unknowns: counts[0] as usize, nonzeros: counts[1] as usize, iterations: counts[2] as usize, relative_residual: item(d, "solve_residual", "a float")? },
+        cg_iterations: item(d, "cg_iterations", "an integer ≥ 0")?,
+        extra_neighbor_searches: item(d, "extra_neighbor_searches", "an integer ≥ 0")?,
+    })
+}
+
+/// The most particles a scene may have (what `build_particles` makes).
+const MAX_PARTICLES: usize = 20_000_000;
 
 /// Builds the particles of a scene from shapes: `shapes` is a list of (what, lo, hi) with what in
 /// "water", "solid", "tank", "open_tank". Returns (positions, kinds, domain_lo, domain_hi, solids).
@@ -530,9 +611,17 @@ fn build_particles<'py>(
         if let Some((lo, hi)) = domain {
             b.domain(Aabb::new(vector("domain lo", &lo)?, vector("domain hi", &hi)?));
         }
+        let mut total = 0.0;
         for item in shapes.iter() {
-            let (what, lo, hi): (String, Vec<f64>, Vec<f64>) = item.extract()?;
+            let (what, lo, hi): (String, Vec<f64>, Vec<f64>) =
+                item.extract().map_err(|_| invalid("shape", item.to_string(), "a tuple (what, lo, hi) of a name and two coordinate lists"))?;
             let bx = Aabb::new(vector("box lo", &lo)?, vector("box hi", &hi)?);
+            // count the lattice points before making them: a huge box must not exhaust memory
+            let margin = if what.contains("tank") { 2.0 * layers as f64 * spacing } else { 0.0 };
+            total += (0..D).map(|k| ((bx.hi[k] - bx.lo[k] + margin) / spacing).ceil().max(0.0)).product::<f64>();
+            if !(total <= MAX_PARTICLES as f64) {
+                return Err(invalid("scene", format!("about {total:.3e} particles"), &format!("at most {MAX_PARTICLES} particles: smaller boxes or a larger spacing")));
+            }
             match what.as_str() {
                 "water" => b.add_water(bx),
                 "solid" => b.add_solid(bx),
