@@ -13,6 +13,24 @@ from .simulation import Simulation
 G = 9.81
 
 
+def _check(positive: dict[str, Any], real: dict[str, Any] = {}, counts: dict[str, Any] = {}, optional: tuple[str, ...] = ()) -> None:
+    """The numeric arguments of a case: ``positive`` finite numbers > 0 (or None if named in
+    ``optional``: the default), ``real`` finite numbers, ``counts`` integers ≥ 1 — else an
+    InvalidParameterError naming one."""
+    from .errors import invalid
+    from .scene import _is_real
+
+    for name, v in positive.items():
+        if not ((v is None and name in optional) or (_is_real(v) and math.isfinite(v) and v > 0)):
+            raise invalid(name, v, "a finite number > 0")
+    for name, v in real.items():
+        if not (_is_real(v) and math.isfinite(v)):
+            raise invalid(name, v, "a finite number")
+    for name, v in counts.items():
+        if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
+            raise invalid(name, v, "an integer ≥ 1")
+
+
 def _courant_dt(spacing: float, speed: float, courant: float = 0.2) -> float:
     """Time step for a Courant number ``courant`` at the velocity scale ``speed``."""
     return courant * spacing / speed
@@ -20,6 +38,7 @@ def _courant_dt(spacing: float, speed: float, courant: float = 0.2) -> float:
 
 def hydrostatic_tank(spacing: float = 0.01, depth: float = 0.2, width: float = 0.4, dt: float = 1e-3, **options: Any) -> Simulation:
     """Water ``depth`` deep at rest in an open tank ``width`` wide (2-D). Exact: p = ρ g (H − z)."""
+    _check(dict(spacing=spacing, depth=depth, width=width, dt=dt))
     scene = Scene(spacing=spacing, dim=2)
     scene.add_tank(Box((0, 0), (width, 2 * depth)))
     scene.add_water(Box((0, 0), (width, depth)))
@@ -33,6 +52,7 @@ def dam_break(spacing: float = 0.01, dt: float | None = None, dim: int = 2, dept
     whole spacings) at the left wall of a tank 4L wide. In 3-D the column is ``depth`` deep between
     side walls (default 4 spacings). The front is ``sim.surge_front()``; nondimensionalise with
     ``sim.info['L']``: Z = x/L, T = t √(2g/L)."""
+    _check(dict(spacing=spacing, dt=dt, depth=depth), optional=("dt", "depth"))
     n = max(2, round(0.146 / spacing))
     L = n * spacing
     scene = Scene(spacing=spacing, dim=dim)
@@ -80,6 +100,7 @@ def poiseuille(
 
     As in the paper's wall model, the innermost wall layer sits on the boundary (y = 0 and
     y = width) with zero velocity; the fluid fills the rows in between (width/l0 − 1 of them)."""
+    _check(dict(spacing=spacing, width=width, viscosity=viscosity, dt=dt), dict(body_force=body_force), dict(period=period))
     scene = _plate_channel(spacing, width, period)
     options.setdefault("gravity", [0.0, 0.0])
     sim = Simulation(scene, dt=dt, viscosity=viscosity, body_force=[body_force, 0.0], **options)
@@ -112,6 +133,7 @@ def porous_channel(
     both axes (2-D), filled with ``medium`` and driven by a body force g i along x (a hydraulic
     gradient i). Gravity is off (its effect is the body force). Exact steady filtration velocity
     ``medium.filtration_velocity(i)``; start-up du/dt = (n g/C_r)(i − a u − b u|u|)."""
+    _check(dict(spacing=spacing, dt=dt, resistance_gravity=options.get("resistance_gravity", G)), dict(hydraulic_gradient=hydraulic_gradient), dict(cells=cells))
     L = cells * spacing
     scene = Scene(spacing=spacing, dim=2, free_surface=False)
     scene.set_periodic(0, 0.0, L)
@@ -138,6 +160,11 @@ def brinkman_channel(
     """Brinkman–Forchheimer channel: the Poiseuille channel of :func:`poiseuille` filled with
     ``medium`` and driven by g i. Steady state: (ν/n) u'' = g (a u + b u|u| − i), u = 0 on the
     plates (the innermost wall layers, at y = 0 and y = width)."""
+    _check(
+        dict(spacing=spacing, width=width, viscosity=viscosity, dt=dt, resistance_gravity=options.get("resistance_gravity", G)),
+        dict(hydraulic_gradient=hydraulic_gradient),
+        dict(period=period),
+    )
     scene = _plate_channel(spacing, width, period)
     h, lx = spacing / 2, period * spacing
     scene.add_porous_zone(Box((-spacing, h), (lx + spacing, width - h)), medium)
@@ -152,6 +179,7 @@ def porous_dam_break(medium: Medium | None = None, spacing: float = 0.01, dt: fl
     """A dam break (Koshizuka & Oka geometry, 2-D) whose surge runs into a porous block: the
     column L × 2L at the left wall, a block of ``medium`` (default gravel 1 of the paper) from x = 2L
     to 3L and up to z = L on the floor of the 4L-wide, 4L-high tank."""
+    _check(dict(spacing=spacing, dt=dt), optional=("dt",))
     from .media import GRAVEL_1
 
     medium = GRAVEL_1 if medium is None else medium
@@ -182,6 +210,7 @@ def paper_seepage(
     block's face; the water leaves through the left face in a free outfall onto an apron ``apron``
     long and is removed past its end. The block starts full of water up to h2.
     Paper: l0 = 0.01 m, Δt = 1e-3 s, γ = 0.34, β = 0.97. Read results with :func:`seepage_results`."""
+    _check(dict(spacing=spacing, dt=dt, h2=h2, reservoir=reservoir, apron=apron))
     from .media import GRAVEL_1
 
     medium = GRAVEL_1 if medium is None else medium
@@ -205,6 +234,11 @@ def seepage_results(sim: Simulation) -> dict[str, float]:
     """Depth h1 at the outflow end, hydraulic gradient i = (h2 − h1)/L, the mean filtration
     velocity (towards the outflow) at the middle section x = L/2 and at the outflow end (the first
     two spacings of the block), the Darcy velocity k_s i and the Forchheimer velocity of the medium."""
+    info = getattr(sim, "info", None)
+    if not (isinstance(sim, Simulation) and isinstance(info, dict) and {"L", "h2", "medium"} <= info.keys()):
+        from .errors import invalid
+
+        raise invalid("sim", type(sim).__name__, "a simulation made by mpsflow.cases.paper_seepage")
     import numpy as np
 
     L, h2, l0 = sim.info["L"], sim.info["h2"], sim.spacing

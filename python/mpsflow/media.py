@@ -163,6 +163,8 @@ class Medium:
             raise _not_allowed("name", self.name, "must be a str")
         if self.d50 is not None:
             checked["d50"] = _positive("d50", self.d50, "None or a grain diameter in metres")
+        if not math.isfinite(checked["gamma"] * (1.0 - n) / n):
+            raise _not_allowed("porosity", self.porosity, f"must give a finite inertia coefficient C_r = 1 + gamma (1 - n)/n (gamma = {checked['gamma']})")
         for key, value in checked.items():
             object.__setattr__(self, key, value)
 
@@ -416,17 +418,24 @@ class Medium:
             for key, value in (("alpha", alpha), ("beta", beta)):
                 if value is not None:
                     raise _not_allowed(key, value, "must be None with law 'sidiropoulou'")
-            ca, pa, qa = _SIDIROPOULOU_A
-            cb, pb, qb = _SIDIROPOULOU_B
-            a = ca * d**pa * n**qa
-            b = cb * d**pb * n**qb
         else:
             alpha0, beta0 = _ALPHA_BETA[law]
             alpha_ = alpha0 if alpha is None else _non_negative("alpha", alpha)
             beta_ = beta0 if beta is None else _non_negative("beta", beta)
-            linear = (1.0 - n) ** 3 / n**2 if law == "engelund" else (1.0 - n) ** 2 / n**3
-            a = alpha_ * linear * nu_ / (g_ * d * d)
-            b = beta_ * (1.0 - n) / n**3 / (g_ * d)
+        try:
+            if law == "sidiropoulou":
+                ca, pa, qa = _SIDIROPOULOU_A
+                cb, pb, qb = _SIDIROPOULOU_B
+                a = ca * d**pa * n**qa
+                b = cb * d**pb * n**qb
+            else:
+                linear = (1.0 - n) ** 3 / n**2 if law == "engelund" else (1.0 - n) ** 2 / n**3
+                a = alpha_ * linear * nu_ / (g_ * d * d)
+                b = beta_ * (1.0 - n) / n**3 / (g_ * d)
+        except (ZeroDivisionError, OverflowError):
+            a = b = math.inf
+        if not (math.isfinite(a) and math.isfinite(b)):
+            raise _not_allowed("d50, porosity", (d50, porosity), f"must give finite Forchheimer coefficients with law {law!r} (grain or porosity far too small)")
 
         label = name if name is not None else f"{law} (d50 = {d:g} m, n = {n:g})"
         return cls(porosity=n, a=a, b=b, gamma=gamma, name=label, d50=d)

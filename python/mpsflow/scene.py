@@ -16,6 +16,28 @@ FLUID, WALL, DUMMY, INFLOW = 0, 1, 2, 3
 """Particle kinds, as in :attr:`Simulation.kind`."""
 
 
+def _is_real(v: object) -> bool:
+    """A real number (not a bool, not a string), finite or not."""
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+
+
+def _finite(name: str, v: object, allowed: str = "a finite number") -> float:
+    """``v`` as a float, or an :class:`InvalidParameterError` naming ``name``."""
+    if not (_is_real(v) and math.isfinite(v)):
+        raise invalid(name, v, allowed)
+    return float(v)
+
+
+def _coordinates(name: str, v: object, allowed: str) -> tuple[float, ...]:
+    """A sequence of finite numbers as a tuple of floats."""
+    if isinstance(v, (str, bytes)) or not hasattr(v, "__iter__"):
+        raise invalid(name, v, allowed)
+    items = tuple(v)
+    if not all(_is_real(c) and math.isfinite(c) for c in items):
+        raise invalid(name, v, allowed)
+    return tuple(float(c) for c in items)
+
+
 @dataclass(frozen=True)
 class Box:
     """An axis-aligned box ``[lo, hi]`` in metres (2 or 3 coordinates; the last axis is vertical)."""
@@ -24,7 +46,8 @@ class Box:
     hi: tuple[float, ...]
 
     def __init__(self, lo: Sequence[float], hi: Sequence[float]) -> None:
-        lo_t, hi_t = tuple(float(v) for v in lo), tuple(float(v) for v in hi)
+        lo_t = _coordinates("Box", lo, "lo and hi: sequences of 2 or 3 finite numbers")
+        hi_t = _coordinates("Box", hi, "lo and hi: sequences of 2 or 3 finite numbers")
         if len(lo_t) != len(hi_t) or len(lo_t) not in (2, 3):
             raise invalid("Box", (lo_t, hi_t), "lo and hi with 2 or 3 coordinates each")
         if not all(math.isfinite(v) for v in lo_t + hi_t):
@@ -46,9 +69,12 @@ class Polygon:
     vertices: tuple[tuple[float, float], ...]
 
     def __init__(self, vertices: Sequence[Sequence[float]]) -> None:
-        v = tuple((float(p[0]), float(p[1])) for p in vertices)
-        if len(v) < 3 or any(len(p) != 2 for p in vertices):
-            raise invalid("Polygon", vertices, "at least 3 vertices of 2 coordinates")
+        allowed = "at least 3 vertices of 2 finite coordinates"
+        if isinstance(vertices, (str, bytes)) or not hasattr(vertices, "__iter__"):
+            raise invalid("Polygon", vertices, allowed)
+        v = tuple(_coordinates("Polygon", p, allowed) for p in vertices)
+        if len(v) < 3 or any(len(p) != 2 for p in v):
+            raise invalid("Polygon", vertices, allowed)
         if not all(math.isfinite(c) for p in v for c in p):
             raise invalid("Polygon", vertices, "finite coordinates")
         object.__setattr__(self, "vertices", v)
@@ -82,17 +108,69 @@ class Scene:
     outflow: Optional[dict] = None
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.spacing, (int, float)) and math.isfinite(self.spacing) and self.spacing > 0):
+        if not (_is_real(self.spacing) and math.isfinite(self.spacing) and self.spacing > 0):
             raise invalid("spacing", self.spacing, "a finite particle spacing > 0 m")
-        if self.dim not in (2, 3):
+        if not (isinstance(self.dim, (int, np.integer)) and not isinstance(self.dim, bool) and self.dim in (2, 3)):
             raise invalid("dim", self.dim, "2 or 3")
-        if not (isinstance(self.wall_layers, int) and 1 <= self.wall_layers <= 8):
+        if not (isinstance(self.wall_layers, (int, np.integer)) and not isinstance(self.wall_layers, bool) and 1 <= self.wall_layers <= 8):
             raise invalid("wall_layers", self.wall_layers, "an integer from 1 to 8")
-        self.spacing = float(self.spacing)
+        if not isinstance(self.free_surface, (bool, np.bool_)):
+            raise invalid("free_surface", self.free_surface, "True or False")
+        self.spacing, self.dim, self.wall_layers = float(self.spacing), int(self.dim), int(self.wall_layers)
+        self.free_surface = bool(self.free_surface)
+        self._check_fields()
+
+    def _check_fields(self) -> None:
+        """The fields that the builder methods fill, when given to the constructor directly (as a
+        checkpoint does): each as those methods would have made it."""
+        for name in ("shapes", "periodic", "zones"):
+            if not isinstance(getattr(self, name), (list, tuple)):
+                raise invalid(name, getattr(self, name), "a list")
+        shapes = []
+        for item in self.shapes:
+            if not (isinstance(item, (tuple, list)) and len(item) == 2 and isinstance(item[0], str) and item[0] in ("water", "solid", "tank", "open_tank")):
+                raise invalid("shapes", item, "(what, Box) pairs with what 'water', 'solid', 'tank' or 'open_tank'")
+            shapes.append((item[0], self._check(item[1])))
+        self.shapes = shapes
         if not self.periodic:
             self.periodic = [None] * self.dim
+        periodic = list(self.periodic)
+        if len(periodic) != self.dim:
+            raise invalid("periodic", self.periodic, f"{self.dim} entries, each None or (lo, hi)")
+        self.periodic = [None] * self.dim
+        for axis, p in enumerate(periodic):
+            if p is not None:
+                if not (isinstance(p, (tuple, list)) and len(p) == 2):
+                    raise invalid("periodic", self.periodic, f"{self.dim} entries, each None or (lo, hi)")
+                self.set_periodic(axis, *p)
+        if self.domain is not None:
+            self._check(self.domain)
+        zones = list(self.zones)
+        self.zones = []
+        for item in zones:
+            if not (isinstance(item, (tuple, list)) and len(item) == 2):
+                raise invalid("zones", item, "(shape, Medium) pairs")
+            self.add_porous_zone(*item)
+        if self.inflow is not None:
+            if not (isinstance(self.inflow, dict) and {"lo", "hi", "level"} <= self.inflow.keys()):
+                raise invalid("inflow", self.inflow, "None or a reservoir made by add_reservoir")
+            region = self._check(Box(self.inflow["lo"], self.inflow["hi"]))
+            self._check_level(region, self.inflow["level"])
+        if self.outflow is not None:
+            o = self.outflow
+            if not (
+                isinstance(o, dict)
+                and o.keys() == {"axis", "position", "side"}
+                and o["axis"] in range(self.dim)
+                and o["side"] in (-1.0, 1.0)
+                and _is_real(o["position"])
+                and math.isfinite(o["position"])
+            ):
+                raise invalid("outflow", o, "None or an outflow made by add_outflow")
 
     def _check(self, box: Box) -> Box:
+        if not isinstance(box, Box):
+            raise invalid("box", box, f"an mpsflow.Box with {self.dim} coordinates")
         if len(box.lo) != self.dim:
             raise invalid("box", box, f"a Box with {self.dim} coordinates (the scene is {self.dim}-D)")
         return box
@@ -110,6 +188,8 @@ class Scene:
 
     def add_tank(self, interior: Box, open_top: bool = True) -> "Scene":
         """Walls ``wall_layers`` thick around the box ``interior`` (none along periodic axes)."""
+        if not isinstance(open_top, (bool, np.bool_)):
+            raise invalid("open_top", open_top, "True or False")
         self.shapes.append(("open_tank" if open_top else "tank", self._check(interior)))
         return self
 
@@ -149,8 +229,7 @@ class Scene:
         paper's experiment pours water in to keep h2 constant). Give it walls (``add_wall``) and
         an opening into the domain."""
         self._check(region)
-        if not (isinstance(level, (int, float)) and region.lo[-1] + 2 * self.spacing <= level <= region.hi[-1]):
-            raise invalid("level", level, f"a level inside the reservoir, at least 2 spacings above its floor ({region.lo[-1]} m)")
+        self._check_level(region, level)
         if self.inflow is not None:
             raise invalid("reservoir", "a second reservoir", "one per scene")
         water = Box(region.lo, region.hi[:-1] + (float(level),))
@@ -158,21 +237,25 @@ class Scene:
         self.inflow = {"lo": list(region.lo), "hi": list(region.hi), "level": float(level)}
         return self
 
+    def _check_level(self, region: Box, level: object) -> None:
+        if not (_is_real(level) and region.lo[-1] + 2 * self.spacing <= level <= region.hi[-1]):
+            raise invalid("level", level, f"a level inside the reservoir, at least 2 spacings above its floor ({region.lo[-1]} m)")
+
     def add_outflow(self, x: float, side: str = "left") -> "Scene":
         """Removes the water that passes the plane ``x`` towards ``side`` ("left": x smaller)."""
-        if side not in ("right", "left"):
+        if not (isinstance(side, str) and side in ("right", "left")):
             raise invalid("side", side, "'right' or 'left'")
-        if not (isinstance(x, (int, float)) and math.isfinite(x)):
+        if not (_is_real(x) and math.isfinite(x)):
             raise invalid("x", x, "a finite coordinate in metres")
         self.outflow = {"axis": 0, "position": float(x), "side": -1.0 if side == "left" else 1.0}
         return self
 
     def set_periodic(self, axis: int, lo: float, hi: float) -> "Scene":
         """Makes ``axis`` periodic with period ``[lo, hi)``; shapes should span it."""
-        if not (isinstance(axis, int) and 0 <= axis < self.dim):
+        if not (isinstance(axis, (int, np.integer)) and not isinstance(axis, bool) and 0 <= axis < self.dim):
             raise invalid("axis", axis, f"an axis index from 0 to {self.dim - 1}")
-        if not (math.isfinite(lo) and math.isfinite(hi) and hi - lo >= 3 * self.spacing):
-            raise invalid("periodic length", hi - lo, "finite bounds at least 3 spacings apart")
+        if not (_is_real(lo) and _is_real(hi) and math.isfinite(hi - lo) and hi - lo >= 3 * self.spacing):
+            raise invalid("periodic", (lo, hi), "finite bounds lo < hi at least 3 spacings apart")
         self.periodic[axis] = (float(lo), float(hi))
         return self
 
