@@ -9,7 +9,7 @@ Quick look::
 """
 
 from . import media
-from .errors import InvalidParameterError, MpsError, UnstableError
+from .errors import CheckpointError, InvalidParameterError, MpsError, SimulationUnstable, UnstableError
 from .media import Medium
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
 from .simulation import Simulation
@@ -17,7 +17,7 @@ from . import cases
 
 __all__ = [
     "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases",
-    "MpsError", "InvalidParameterError", "UnstableError",
+    "MpsError", "InvalidParameterError", "UnstableError", "SimulationUnstable", "CheckpointError",
     "FLUID", "WALL", "DUMMY", "INFLOW",
 ]
 __version__ = "0.1.0"

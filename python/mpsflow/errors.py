@@ -44,3 +44,24 @@ class UnstableError(MpsError, RuntimeError):
 def invalid(name: str, value: object, allowed: str) -> InvalidParameterError:
     """An :class:`InvalidParameterError` with the standard message."""
     return InvalidParameterError(f"{name} = {value!r} is not allowed: {allowed}", name, repr(value), allowed)
+
+
+#: Another name of :class:`UnstableError`.
+SimulationUnstable = UnstableError
+
+
+class CheckpointError(MpsError):
+    """A checkpoint file cannot be written or read back: missing, truncated, corrupted (its
+    SHA-256 checksum does not match), of another format version, or not a checkpoint at all.
+
+    Attributes
+    ----------
+    path : str
+        The file.
+    reason : str
+        What is wrong with it.
+    """
+
+    def __init__(self, path: object, reason: str) -> None:
+        super().__init__(f"checkpoint {str(path)!r}: {reason}")
+        self.path, self.reason = str(path), reason

@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import copy
 import math
+import os
 from typing import Any, Callable, Optional
 
 import numpy as np
 
 from . import _core
 from .errors import invalid
-from .scene import FLUID, Scene
+from .scene import FLUID, Scene, _is_real
 
 
 class Simulation:
@@ -51,8 +53,12 @@ class Simulation:
     def __init__(self, scene: Scene, dt: float, **options: Any) -> None:
         if not isinstance(scene, Scene):
             raise invalid("scene", type(scene).__name__, "an mpsflow.Scene")
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise invalid("dt", dt, "a finite time step > 0 s")
+        for key, default in (("number_density_radius", 2.1), ("laplacian_radius", 3.1)):
+            r = options.get(key, default)
+            if not (_is_real(r) and 1 <= r <= 6):
+                raise invalid(key, r, "a radius in spacings within [1, 6] (it must reach the nearest neighbours)")
         radius = max(float(options.get("number_density_radius", 2.1)), float(options.get("laplacian_radius", 3.1)))
         if scene.wall_layers < math.ceil(radius - 1e-9):
             raise invalid(
@@ -62,8 +68,13 @@ class Simulation:
             )
         for key in ("gravity", "body_force"):
             if key in options:
-                options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
+                try:
+                    options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
+                except (TypeError, ValueError):
+                    raise invalid(key, options[key], f"a vector of {scene.dim} floats [m/s²]") from None
         self.scene = scene
+        # what a checkpoint needs to make this simulation again (the scene as it is now)
+        self._init_args = (copy.deepcopy(scene), float(dt), dict(options))
         built = scene.build()
         media, zones = scene.porous_inputs()
         self._engine = _core.Simulation(
@@ -182,8 +193,8 @@ class Simulation:
 
         Raises :class:`~mpsflow.UnstableError` if a health check fails; the simulation then keeps
         the state before the failing step."""
-        if not (isinstance(n, (int, np.integer)) and n >= 0):
-            raise invalid("n", n, "a number of steps ≥ 0")
+        if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and 0 <= n < 2**63):
+            raise invalid("n", n, "a number of steps ≥ 0 (an integer)")
         self._engine.step(int(n))
         return self
 
@@ -193,17 +204,39 @@ class Simulation:
         progress: bool = False,
         every: Optional[float] = None,
         callback: Optional[Callable[["Simulation"], None]] = None,
+        checkpoint: Optional[str] = None,
+        checkpoint_every: Optional[float] = None,
     ) -> "Simulation":
         """Runs to time ``until`` [s], optionally with a progress bar and a ``callback(sim)``
-        called every ``every`` seconds of simulated time."""
-        if not (isinstance(until, (int, float)) and math.isfinite(until)):
+        called every ``every`` seconds of simulated time.
+
+        With ``checkpoint`` (a path) it saves a checkpoint there (:meth:`save_checkpoint`) every
+        ``checkpoint_every`` seconds of simulated time (default: only at the end) and at the end;
+        :meth:`load_checkpoint` resumes from it."""
+        if not (_is_real(until) and math.isfinite(until)):
             raise invalid("until", until, "a finite end time in seconds")
-        total = max(0, int(round((until - self.time) / self.dt)))
+        if callback is not None and not callable(callback):
+            raise invalid("callback", callback, "None or a function of the simulation")
+        if every is not None and not (_is_real(every) and math.isfinite(every) and every > 0):
+            raise invalid("every", every, "an interval > 0 s")
+        if checkpoint_every is not None and not (_is_real(checkpoint_every) and math.isfinite(checkpoint_every) and checkpoint_every > 0):
+            raise invalid("checkpoint_every", checkpoint_every, "an interval > 0 s of simulated time")
+        if checkpoint is not None and not isinstance(checkpoint, (str, os.PathLike)):
+            raise invalid("checkpoint", checkpoint, "None or a file path")
+        if checkpoint is None and checkpoint_every is not None:
+            raise invalid("checkpoint", checkpoint, "a file path, to save to every checkpoint_every seconds")
+        next_checkpoint = math.inf if checkpoint is None or checkpoint_every is None else self.time + checkpoint_every
+        remaining = (until - self.time) / self.dt
+        if remaining > 2**62:
+            raise invalid("until", until, f"an end time within 2^62 steps of dt = {self.dt} s")
+        total = max(0, int(round(remaining))) if remaining > 0 else 0
         chunk = max(1, total // 200)
         if every is not None:
             if not (every > 0):
                 raise invalid("every", every, "an interval > 0 s")
-            chunk = max(1, int(round(every / self.dt)))
+            chunk = max(1, round(min(every / self.dt, 2.0**62)))
+        if math.isfinite(next_checkpoint):
+            chunk = min(chunk, max(1, round(min(checkpoint_every / self.dt, 2.0**62))))
         bar = None
         if progress:
             from tqdm.auto import tqdm
@@ -220,6 +253,11 @@ class Simulation:
                     bar.set_postfix(t=f"{self.time:.3f}s", cg=self.solver_stats["iterations"], refresh=False)
                 if callback is not None and (every is None or done % chunk == 0):
                     callback(self)
+                if self.time >= next_checkpoint - 0.5 * self.dt:
+                    self.save_checkpoint(checkpoint)
+                    next_checkpoint += checkpoint_every
+            if checkpoint is not None:
+                self.save_checkpoint(checkpoint)
         finally:
             if bar is not None:
                 bar.close()
@@ -258,8 +296,14 @@ class Simulation:
         ]
         for name, values in fields.items():
             lines += [f"SCALARS {name} double 1", "LOOKUP_TABLE default", *(f"{c:.9g}" for c in values)]
-        with open(path, "w") as f:
-            f.write("\n".join(lines) + "\n")
+        tmp = f"{path}.{os.getpid()}.tmp"  # written whole, then renamed: never half a file at path
+        try:
+            with open(tmp, "w") as f:
+                f.write("\n".join(lines) + "\n")
+            os.replace(tmp, path)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
         return path
 
     # --- probes --------------------------------------------------------------------------
@@ -270,10 +314,11 @@ class Simulation:
         ``width/2`` of it (default width 2 l0), averaged in bins of ``bin`` (default l0) along the
         vertical. Returns ``(z, u)``: bin centres [m] and the mean velocity component along
         ``axis`` [m/s]."""
+        self._check_section(x, axis, width)
+        if bin is not None and not (_is_real(bin) and math.isfinite(bin) and bin > 0):
+            raise invalid("bin", bin, "None or a finite bin height > 0 m")
         width = 2 * self.spacing if width is None else float(width)
         bin = self.spacing if bin is None else float(bin)
-        if not (width > 0 and bin > 0):
-            raise invalid("width/bin", (width, bin), "positive lengths in metres")
         across = self.dim - 1 if axis != self.dim - 1 else 0
         z, u, _ = self._engine.velocity_profile(float(x), int(axis), width, across, bin)
         return z, u
@@ -281,11 +326,46 @@ class Simulation:
     def mean_velocity(self, x: float, axis: int = 0, width: Optional[float] = None) -> float:
         """Mean velocity component along ``axis`` of the fluid within ``width/2`` of the section
         (default width 2 l0); NaN if the section holds no fluid."""
+        self._check_section(x, axis, width)
         width = 2 * self.spacing if width is None else float(width)
         v = self._engine.mean_velocity(float(x), int(axis), width)
         return float("nan") if v is None else v
 
     def surge_front(self, axis: int = 0) -> float:
         """Largest coordinate of the fluid along ``axis`` [m] (the dam-break front)."""
+        self._check_section(0.0, axis, None)
         v = self._engine.surge_front(int(axis))
         return float("nan") if v is None else v
+
+    def _check_section(self, x: object, axis: object, width: object) -> None:
+        """Arguments of the probes: a coordinate, an axis index and None or a width > 0."""
+        if not _is_real(x):
+            raise invalid("x", x, "a coordinate in metres")
+        if not (isinstance(axis, (int, np.integer)) and not isinstance(axis, bool) and 0 <= axis < self.dim):
+            raise invalid("axis", axis, f"an axis index from 0 to {self.dim - 1}")
+        if width is not None and not (_is_real(width) and width > 0):
+            raise invalid("width", width, "None or a section width > 0 m")
+
+    # --- checkpoints ---------------------------------------------------------------------
+    def save_checkpoint(self, path: str) -> str:
+        """Saves everything needed to resume this run — scene, time step, options, ``info`` and
+        the engine's state — to ``path`` (an ``.npz`` with a SHA-256 checksum; written to a
+        temporary file and renamed, so never half-written). Returns ``path``.
+        See :mod:`mpsflow.checkpoint`."""
+        from . import checkpoint
+
+        if not isinstance(path, (str, os.PathLike)):
+            raise invalid("path", path, "a file path")
+        return checkpoint.save(self, path)
+
+    @classmethod
+    def load_checkpoint(cls, path: str) -> "Simulation":
+        """The simulation saved by :meth:`save_checkpoint` at ``path``, at the step it was saved:
+        run on, it gives the same particles, to the bit, as the run that was not interrupted.
+        Raises :class:`~mpsflow.CheckpointError` if the file is missing, damaged, of another
+        format version or not a checkpoint."""
+        from . import checkpoint
+
+        if not isinstance(path, (str, os.PathLike)):
+            raise invalid("path", path, "a file path")
+        return checkpoint.load(cls, path)
