@@ -70,26 +70,27 @@ def test_a_resumed_paper_seepage_run_matches_bit_for_bit(tmp_path):
 
 
 def spill_over_the_outflow():
-    """Porous block, reservoir behind it and free water in front spilling over an outflow plane
-    close by: particles are removed every few steps (indices change after the checkpoint)."""
+    """Porous block with water lower than the reservoir behind it, free water in front spilling
+    over an outflow plane close by: particles are removed, and the reservoir topped up, every few
+    steps (indices change after the checkpoint)."""
     l0 = 0.02
     scene = mf.Scene(spacing=l0, dim=2)
     thick = scene.wall_layers * l0
     scene.add_wall(mf.Box((-0.1, -thick), (0.24 + thick, 0)))
     scene.add_wall(mf.Box((0.24, 0), (0.24 + thick, 0.3)))
     scene.add_porous_zone(mf.Box((0, 0), (0.16, 0.2)), mf.Medium(0.46, 5.0, 5.0))
-    scene.add_water(mf.Box((-0.06, 0), (0.16, 0.16)))
+    scene.add_water(mf.Box((-0.06, 0), (0.16, 0.06)))
     scene.add_reservoir(mf.Box((0.16, 0), (0.24, 0.3)), level=0.16)
     scene.add_outflow(x=-0.04, side="left")
     scene.set_domain(mf.Box((-0.2, -thick - 0.3), (0.24 + thick + 0.05, 0.6)))
     return mf.Simulation(scene, dt=1e-3)
 
 
-def test_a_resumed_run_with_particles_removed_after_the_checkpoint_matches_bit_for_bit(tmp_path):
-    n = 40
-    removed_at_checkpoint = spill_over_the_outflow().step(n).open_boundary_counts[1]
-    straight, _ = resume_matches(spill_over_the_outflow, n, 40, tmp_path)
-    assert straight.open_boundary_counts[1] > removed_at_checkpoint > 0
+def test_a_resumed_run_with_particles_added_and_removed_after_the_checkpoint_matches_bit_for_bit(tmp_path):
+    n = 60
+    added, removed = spill_over_the_outflow().step(n).open_boundary_counts
+    straight, _ = resume_matches(spill_over_the_outflow, n, 60, tmp_path)
+    assert straight.open_boundary_counts[0] > added and straight.open_boundary_counts[1] > removed > 0
 
 
 def test_run_writes_checkpoints_periodically_and_at_the_end(tmp_path):

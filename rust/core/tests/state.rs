@@ -13,14 +13,15 @@ fn aabb(lo: [f64; 2], hi: [f64; 2]) -> Aabb<2> {
 }
 
 /// A small seepage box: a porous block with a reservoir on its right and an outflow on its left,
-/// free water in front of the block so that the outflow removes water from the start.
+/// free water in front of the block so that the outflow removes water from the start, and water
+/// in the block lower than the reservoir so that the reservoir is topped up after a few dozen steps.
 fn seepage(l0: f64) -> Scene<2> {
     let mut b = SceneBuilder::<2>::new(l0, 4);
     let thick = 4.0 * l0;
     b.add_solid(aabb([-0.1, -thick], [0.24 + thick, 0.0]));
     b.add_solid(aabb([0.24, 0.0], [0.24 + thick, 0.3]));
     b.add_porous_zone(ZoneShape::Box(aabb([0.0, 0.0], [0.16, 0.2])), Medium { porosity: 0.46, a: 5.0, b: 5.0, gamma: 0.34 });
-    b.add_water(aabb([-0.06, 0.0], [0.16, 0.16]));
+    b.add_water(aabb([-0.06, 0.0], [0.16, 0.06]));
     b.add_reservoir(aabb([0.16, 0.0], [0.24, 0.3]), 0.16);
     b.add_outflow(0, -0.04, -1.0);
     b.domain(aabb([-0.2, -thick - 0.3], [0.24 + thick + 0.05, 0.6]));
@@ -57,8 +58,9 @@ fn a_resumed_dam_break_matches_the_straight_run_bit_for_bit() {
 fn a_resumed_seepage_run_with_open_boundaries_matches_bit_for_bit() {
     let scene = seepage(0.02);
     let params = Parameters::<2>::standard(1e-3);
-    let (a, b, saved) = straight_and_resumed(&scene, &params, 40, 40);
+    let (a, b, saved) = straight_and_resumed(&scene, &params, 60, 60);
     assert!(a.removed > saved.removed, "the outflow removed water after the restore (particle indices changed)");
+    assert!(a.generated > saved.generated, "the reservoir was topped up after the restore");
     assert!(!a.porosity.is_empty() && a.porosity.iter().any(|&n| n < 1.0));
     assert_eq!(a, b);
 }
