@@ -69,6 +69,19 @@ def test_a_resumed_paper_seepage_run_matches_bit_for_bit(tmp_path):
     assert mf.cases.seepage_results(resumed) == mf.cases.seepage_results(straight)
 
 
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda: mf.cases.dam_break(spacing=0.04, dim=3),  # 3-D
+        lambda: mf.cases.porous_channel(mf.media.GRAVEL_1, hydraulic_gradient=0.5, spacing=0.02),  # periodic, porous
+        lambda: mf.cases.poiseuille(threads=2, parallel_threshold=0),  # periodic, viscous, two threads
+    ],
+    ids=["dam_break_3d", "porous_channel", "poiseuille_2_threads"],
+)
+def test_other_resumed_runs_match_bit_for_bit(make, tmp_path):
+    resume_matches(make, 15, 15, tmp_path)
+
+
 def spill_over_the_outflow():
     """Porous block with water lower than the reservoir behind it, free water in front spilling
     over an outflow plane close by: particles are removed, and the reservoir topped up, every few

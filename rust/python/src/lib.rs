@@ -619,7 +619,7 @@ fn build_particles<'py>(
             // count the lattice points before making them: a huge box must not exhaust memory
             let margin = if what.contains("tank") { 2.0 * layers as f64 * spacing } else { 0.0 };
             total += (0..D).map(|k| ((bx.hi[k] - bx.lo[k] + margin) / spacing).ceil().max(0.0)).product::<f64>();
-            if !(total <= MAX_PARTICLES as f64) {
+            if total.is_nan() || total > MAX_PARTICLES as f64 {
                 return Err(invalid("scene", format!("about {total:.3e} particles"), &format!("at most {MAX_PARTICLES} particles: smaller boxes or a larger spacing")));
             }
             match what.as_str() {
