@@ -539,6 +539,23 @@ mod tests {
     }
 
     #[test]
+    fn grids_too_large_get_wider_cells_and_stay_exact() {
+        // two clouds 1e9 apart (bounded axes) and a periodic axis of 1e9: cells of the radius would
+        // number ~1e20; the grid is capped at max_cells and the lists still match brute force
+        let mut seed = 11;
+        let mut x: Vec<Vector2<f64>> = (0..400).map(|_| Vector2::new(0.2 * lcg(&mut seed), 0.2 * lcg(&mut seed))).collect();
+        x.extend((0..400).map(|_| Vector2::new(1e9 + 0.2 * lcg(&mut seed), 1e9 + 0.2 * lcg(&mut seed))));
+        let bounded = Domain::new(Aabb::new(Vector2::new(-1.0, -1.0), Vector2::new(2e9, 2e9)), [false, false]);
+        let grid = Grid::new(&x, &bounded, 0.021);
+        assert!((grid.total() as f64) <= max_cells(x.len()) && grid.count.iter().all(|&c| c >= 1));
+        check(&x, &bounded, 0.021);
+        let periodic = Domain::new(Aabb::new(Vector2::new(0.0, -1.0), Vector2::new(1e9, 1.0)), [true, false]);
+        let y: Vec<Vector2<f64>> = x[..400].iter().map(|p| Vector2::new(p[0] * 1e9 / 0.2 * 0.999, p[1])).collect();
+        check(&y, &periodic, 0.021);
+        assert!((Grid::new(&y, &periodic, 0.021).total() as f64) <= max_cells(y.len()));
+    }
+
+    #[test]
     fn pairs_at_the_radius_are_decided_like_brute_force() {
         // particles placed at r_e (1 ± 1e-9) from a centre particle, in many directions
         let re = 0.021;
