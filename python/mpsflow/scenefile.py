@@ -133,7 +133,7 @@ OPTIONS: dict[str, Any] = {
     "preconditioner": ("mic0", "ic0", "jacobi"), "mic_omega": float,
     "cg_tolerance": float, "cg_max_iterations": int,
     "resistance": ("semi_implicit", "explicit"), "porosity_smoothing": bool, "resistance_gravity": float,
-    "speed_limit": float, "max_courant": float, "neighbor_skin": float, "threads": int, "parallel_threshold": int,
+    "speed_limit": float, "max_courant": float, "neighbor_skin": float, "courant": float, "threads": int, "parallel_threshold": int,
 }
 """``Simulation(**options)`` keywords a ``[numerics]`` table may set, with their type: float,
 int, bool, ``"vector"`` (one component per axis) or a tuple of the allowed strings. (A test checks

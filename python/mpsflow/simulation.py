@@ -48,6 +48,10 @@ class Simulation:
         the paper: False), ``resistance_gravity`` (g in a g u + b g u|u|, default 9.81)
         ``preconditioner`` ("ic0" | "jacobi"), ``cg_tolerance``, ``cg_max_iterations``
         ``speed_limit`` [m/s] (0: 10× the scene's velocity scale), ``max_courant``
+        ``courant``: 0 (default) keeps ``dt`` fixed; C in (0, 1] makes the step adaptive: each
+        step is the smallest of ``dt`` (the largest step), C l0 / max|u|, C √(l0/|g + f|), the viscous limit
+        l0²/(8ν) and, with the explicit resistance, its drag limit; :attr:`dt` is then the last
+        step taken and :meth:`run` advances in simulated time
         ``neighbor_skin`` [spacings], ``threads`` (0: all cores), ``parallel_threshold``
     """
 
@@ -116,6 +120,7 @@ class Simulation:
 
     @property
     def dt(self) -> float:
+        """The time step [s]: Δt, or with an adaptive step (``courant`` > 0) the last one taken."""
         return self._engine.dt
 
     @property
@@ -265,10 +270,10 @@ class Simulation:
         if remaining > 2**62:
             raise invalid("until", until, f"an end time within 2^62 steps of dt = {self.dt} s")
         total = max(0, int(round(remaining))) if remaining > 0 else 0
+        if self.parameters["courant"] > 0:
+            return self._run_adaptive(end, rule, every, callback, watched, progress, checkpoint, checkpoint_every)
         chunk = max(1, total // 200)
         if every is not None:
-            if not (isinstance(every, (int, float)) and every > 0):
-                raise invalid("every", every, "an interval > 0 s")
             chunk = max(1, round(min(every / self.dt, 2.0**62)))
         if math.isfinite(next_checkpoint):
             chunk = min(chunk, max(1, round(min(checkpoint_every / self.dt, 2.0**62))))
@@ -291,6 +296,44 @@ class Simulation:
                 if callback is not None and (every is None or done % chunk == 0):
                     callback(self)
                 if self.time >= next_checkpoint - 0.5 * self.dt:
+                    self.save_checkpoint(checkpoint)
+                    next_checkpoint += checkpoint_every
+                if rule is not None and rule.check(self.time):
+                    break
+            if checkpoint is not None:
+                self.save_checkpoint(checkpoint)
+        finally:
+            if bar is not None:
+                if rule is not None and rule.converged:
+                    bar.set_description(f"mpsflow: steady at t = {self.time:.2f} s")
+                bar.close()
+        return self
+
+    def _run_adaptive(self, end, rule, every, callback, watched, progress, checkpoint, checkpoint_every) -> "Simulation":
+        """:meth:`run` with an adaptive step (``courant`` > 0): it advances in simulated time,
+        landing on each sampling time (every ``every`` s, default 1/200 of the run)."""
+        start = self.time
+        interval = every if every is not None else max((end - start) / 200, 1e-12)
+        if checkpoint_every is not None:
+            interval = min(interval, checkpoint_every)
+        next_checkpoint = math.inf if checkpoint is None or checkpoint_every is None else start + checkpoint_every
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=round(max(end - start, 0.0), 6), unit="s", desc="mpsflow (adaptive Δt)", leave=True)
+        try:
+            while self.time < end - 1e-9 * interval:
+                before = self.time
+                self._engine.advance_to(min(self.time + interval, end))
+                for probe in watched:
+                    probe.record(self)
+                if bar is not None:
+                    bar.update(round(self.time - before, 6))
+                    bar.set_postfix(dt=f"{self.dt:.2e}s", steps=self.steps, cg=self.solver_stats["iterations"], refresh=False)
+                if callback is not None:
+                    callback(self)
+                if self.time >= next_checkpoint - 1e-9 * interval:
                     self.save_checkpoint(checkpoint)
                     next_checkpoint += checkpoint_every
                 if rule is not None and rule.check(self.time):

@@ -62,6 +62,12 @@ pub struct Parameters<const D: usize> {
     /// serves the viscous term of the next step; searched again when a particle moved more than
     /// half of it in between.
     pub neighbor_skin: f64,
+    /// Adaptive time step: 0 keeps Δt fixed; C > 0 takes each step as the smallest of Δt (then the
+    /// largest step), the Courant limit `C l0 / max|u|`, the body-force limit `C √(l0/|g + f|)`,
+    /// the viscous limit `l0² / (8 ν)` and, with
+    /// the explicit resistance, the drag limit `C_r / (n g (a + b|u|))` (half the explicit
+    /// integration's stability bound) — see `Simulation::step_size`.
+    pub courant: f64,
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Loops over particles run in parallel only above this particle count.
@@ -104,6 +110,7 @@ impl<const D: usize> Parameters<D> {
             solver: SolverOptions::default(),
             health: HealthLimits { speed_limit: 0.0, max_courant: 1.0 },
             neighbor_skin: 0.2,
+            courant: 0.0,
             threads: 1,
             parallel_threshold: 4000,
         }
@@ -156,6 +163,9 @@ impl<const D: usize> Parameters<D> {
         }
         non_negative("compressibility", self.compressibility)?;
         positive("resistance_gravity", self.resistance_gravity)?;
+        if !(self.courant.is_finite() && (0.0..=1.0).contains(&self.courant)) {
+            return Err(MpsError::invalid("courant", self.courant, "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt"));
+        }
         if !(self.shifting.is_finite() && (0.0..=100.0).contains(&self.shifting)) {
             return Err(MpsError::invalid("shifting", self.shifting, "a coefficient A in [0, 100] (0: off)"));
         }

@@ -76,6 +76,10 @@ pub struct Simulation<const D: usize> {
     last_solve: SolveStats,
     times: PhaseTimes,
     effect_times: EffectTimes,
+    /// The largest step: the Δt given (the step itself when it is adaptive).
+    max_dt: f64,
+    /// Time an `advance_to` must land on (∞ otherwise).
+    step_end: f64,
     extra_neighbor_searches: u64,
     cg_iterations: u64,
     // work arrays, kept between steps to avoid allocation
@@ -131,6 +135,7 @@ impl<const D: usize> Simulation<D> {
             _ => Vec::new(),
         };
         let n = scene.particles.len();
+        let max_dt = params.dt;
         if !scene.free_surface {
             require_no_free_surface(&scene, &params)?;
         }
@@ -161,6 +166,8 @@ impl<const D: usize> Simulation<D> {
             last_solve: SolveStats::default(),
             times: PhaseTimes::default(),
             effect_times: EffectTimes::default(),
+            max_dt,
+            step_end: f64::INFINITY,
             extra_neighbor_searches: 0,
             cg_iterations: 0,
             number_density: vec![0.0; n],
@@ -183,6 +190,10 @@ impl<const D: usize> Simulation<D> {
     }
     pub fn steps(&self) -> u64 {
         self.steps
+    }
+    /// The step of the last time step [s] (Δt, or the adaptive step last taken).
+    pub fn dt(&self) -> f64 {
+        self.params.dt
     }
     pub fn spacing(&self) -> f64 {
         self.spacing
@@ -233,6 +244,68 @@ impl<const D: usize> Simulation<D> {
         &self.on_surface
     }
 
+    /// The step to take next: Δt, or with an adaptive step (`courant` > 0) the smallest of the
+    /// largest step, the Courant limit `C l0 / max|u|`, the body-force limit `C √(l0/|g + f|)`,
+    /// the viscous limit `l0² / (8 ν)` and, with the explicit resistance, half its stability
+    /// bound `2 C_r / (n g (a + b|u|))`.
+    pub fn step_size(&self) -> f64 {
+        let c = self.params.courant;
+        if c == 0.0 {
+            return self.max_dt;
+        }
+        let p = &self.particles;
+        let mut dt = self.max_dt;
+        let speed = (0..p.len()).filter(|&i| p.kind[i].moves()).map(|i| p.velocity[i].norm()).fold(0.0, f64::max);
+        if speed > 0.0 {
+            dt = dt.min(c * self.spacing / speed);
+        }
+        // the body force's limit, C √(l0 / |g + f|): water starting from rest moves C² l0/2 in it
+        let accel = (self.params.gravity + self.params.body_force).norm();
+        if accel > 0.0 {
+            dt = dt.min(c * (self.spacing / accel).sqrt());
+        }
+        if self.params.viscosity > 0.0 {
+            dt = dt.min(self.spacing * self.spacing / (8.0 * self.params.viscosity));
+        }
+        if self.effects.porous && self.params.resistance == crate::effects::porous::Resistance::Explicit && self.local.porosity.len() == p.len() {
+            let g = self.params.resistance_gravity;
+            for i in (0..p.len()).filter(|&i| p.kind[i].moves()) {
+                let drag = self.local.factor(i) * g * (self.local.a[i] + self.local.b[i] * p.velocity[i].norm());
+                if drag > 0.0 {
+                    dt = dt.min(1.0 / drag);
+                }
+            }
+        }
+        dt
+    }
+
+    /// Whether the simulated time has reached `end`: within half a step with a fixed Δt, to
+    /// rounding with an adaptive one (which lands on it, see [`Simulation::step_towards`]).
+    pub fn reached(&self, end: f64) -> bool {
+        let slack = if self.params.courant > 0.0 { 1e-9 * self.max_dt } else { 0.5 * self.max_dt };
+        self.time >= end - slack
+    }
+
+    /// One step towards the time `end`; an adaptive step is shortened to land on it.
+    pub fn step_towards(&mut self, end: f64) -> Result<()> {
+        self.step_end = end;
+        let outcome = self.step();
+        self.step_end = f64::INFINITY;
+        outcome
+    }
+
+    /// Steps until the simulated time reaches `end`; stops at the first unstable step, keeping the
+    /// state before it.
+    pub fn advance_to(&mut self, end: f64) -> Result<()> {
+        if !end.is_finite() {
+            return Err(MpsError::invalid("until", end, "a finite time in seconds"));
+        }
+        while !self.reached(end) {
+            self.step_towards(end)?;
+        }
+        Ok(())
+    }
+
     /// Advances `n` steps; stops at the first unstable step, keeping the state before it.
     pub fn advance(&mut self, n: u64) -> Result<()> {
         for _ in 0..n {
@@ -244,6 +317,11 @@ impl<const D: usize> Simulation<D> {
     /// One semi-implicit step. On a failed health check the state before the step is restored
     /// and the error names the step, time, particle and cause.
     pub fn step(&mut self) -> Result<()> {
+        if self.params.courant > 0.0 {
+            // the adaptive step, shortened to land on the end of an advance_to
+            let to_end = self.step_end - self.time;
+            self.params.dt = self.step_size().min(if to_end > 1e-9 * self.max_dt { to_end } else { f64::INFINITY });
+        }
         self.saved_position.clone_from(&self.particles.position);
         self.saved_velocity.clone_from(&self.particles.velocity);
         self.saved_pressure.clone_from(&self.particles.pressure);

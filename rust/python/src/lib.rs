@@ -67,7 +67,7 @@ const OPTIONS: &[&str] = &[
     "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
     "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
     "gradient", "collision", "shifting", "collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
-    "resistance", "porosity_smoothing", "resistance_gravity", "speed_limit", "max_courant", "neighbor_skin", "threads", "parallel_threshold",
+    "resistance", "porosity_smoothing", "resistance_gravity", "speed_limit", "max_courant", "neighbor_skin", "courant", "threads", "parallel_threshold",
 ];
 
 fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
@@ -161,6 +161,7 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     set!("neighbor_skin", f64, p.neighbor_skin);
     set!("threads", usize, p.threads);
     set!("parallel_threshold", usize, p.parallel_threshold);
+    set!("courant", f64, p.courant);
     Ok(p)
 }
 
@@ -209,6 +210,7 @@ fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> P
     d.set_item("neighbor_skin", p.neighbor_skin)?;
     d.set_item("threads", p.threads)?;
     d.set_item("parallel_threshold", p.parallel_threshold)?;
+    d.set_item("courant", p.courant)?;
     Ok(d)
 }
 
@@ -374,6 +376,21 @@ impl Simulation {
         for _ in 0..n {
             let engine = &mut self.engine;
             let result = py.detach(|| with_sim!(engine, s, s.step()));
+            result.map_err(|e| to_py(py, e))?;
+            py.check_signals()?;
+        }
+        Ok(())
+    }
+
+    /// Steps until the simulated time reaches `end` (an adaptive step lands on it), GIL released;
+    /// Ctrl-C stops between steps.
+    fn advance_to(&mut self, py: Python<'_>, end: f64) -> PyResult<()> {
+        if !end.is_finite() {
+            return Err(invalid("until", end, "a finite time in seconds"));
+        }
+        while !with_sim!(&self.engine, s, s.reached(end)) {
+            let engine = &mut self.engine;
+            let result = py.detach(|| with_sim!(engine, s, s.step_towards(end)));
             result.map_err(|e| to_py(py, e))?;
             py.check_signals()?;
         }
