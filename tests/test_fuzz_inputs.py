@@ -264,7 +264,7 @@ OPTIONS = [
     "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
     "gradient", "collision", "shifting", "collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance",
     "cg_max_iterations", "resistance", "porosity_smoothing", "resistance_gravity", "speed_limit", "max_courant",
-    "neighbor_skin", "threads", "parallel_threshold",
+    "neighbor_skin", "courant", "threads", "parallel_threshold",
 ]
 VALID = {
     "formulation": st.sampled_from(["standard", "mps_basic", "paper"]),
