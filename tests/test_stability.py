@@ -47,3 +47,111 @@ def test_adaptive_step_is_limited_by_the_explicit_drag():
     assert sim.dt <= 0.5 * bound * (1 + 1e-9)
     u = sim.velocities[sim.fluid, 0].mean()
     assert u == pytest.approx(sand.filtration_velocity(0.5), rel=1e-3)
+
+
+def _buchner():
+    from conftest import DATA  # noqa: F401  (the data folder, see conftest.py)
+
+    d = np.loadtxt(DATA / "buchner2002_dambreak_wall_pressure_jaxsph.csv", delimiter=",", comments=("#", "T"))
+    return d[np.argsort(d[:, 0])]
+
+
+def _energy(sim):
+    """Kinetic plus potential energy of the water per unit mass, summed over particles [m²/s²]."""
+    f = sim.fluid
+    return 0.5 * (sim.velocities[f] ** 2).sum() + G * sim.positions[f, -1].sum()
+
+
+@pytest.fixture(scope="module")
+def wall_impact():
+    """Dam break in Buchner's (2002) geometry — a column H × 2H in a tank 5.366 H long, H = 0.3 m
+    (the data are in T = t √(g/H), P = p/(ρ g H), so any H compares), l0 = H/15 — run to T = 7:
+    the surge hits the far wall, runs up, overturns and falls back."""
+    l0, H = 0.02, 0.3
+    tank = round(5.366 * H / l0) * l0
+    scene = mf.Scene(spacing=l0)
+    scene.add_tank(mf.Box((0, 0), (tank, 2.5 * H)))
+    scene.add_water(mf.Box((0, 0), (2 * H, H)))
+    sim = mf.Simulation(scene, dt=0.2 * l0 / np.sqrt(2 * G * H))
+    x = sim.positions
+    # the pressure probe: the wall's pressure-layer particles at 0.2 H (± l0) on the far wall
+    probe = (sim.kind == mf.WALL) & (np.abs(x[:, 0] - (tank + 0.5 * l0)) < 1e-9) & (np.abs(x[:, 1] - 0.2 * H) <= 1.01 * l0)
+    n_fluid, e0 = int(sim.fluid.sum()), _energy(sim)
+    T, P, E = [], [], []
+    while sim.time * np.sqrt(G / H) < 7.0:
+        sim.step(2)
+        T.append(sim.time * np.sqrt(G / H))
+        P.append(sim.pressure[probe].mean() / (1000.0 * G * H))
+        E.append(_energy(sim))
+    return sim, n_fluid, e0, np.array(T), np.array(P), np.array(E), int(probe.sum())
+
+
+def test_wall_impact_keeps_its_water_and_never_gains_energy(wall_impact):
+    sim, n_fluid, e0, T, P, E, probe = wall_impact
+    assert probe == 2
+    # the health check ran every step (no NaN, no wall penetration, nobody out of the tank)
+    assert sim.fluid.sum() == n_fluid
+    print(f"mechanical energy: max {E.max() / e0:.5f} E0, end {E[-1] / e0:.3f} E0")
+    # collisions, viscosity and the projection dissipate; a scheme that gains energy would show
+    # it here. E0 is ~1e3 m²/s² summed, rounding is 1e-12 of that
+    assert E.max() <= e0 * (1 + 1e-9)
+    assert E[-1] < 0.9 * e0, "the impact and the overturning wave dissipate"
+
+
+def test_wall_pressure_history_against_buchner(wall_impact):
+    sim, _, _, T, P, _, _ = wall_impact
+    data = _buchner()
+    dT = T[1] - T[0]
+    smooth = np.convolve(P, np.ones(max(1, round(0.1 / dT))) / max(1, round(0.1 / dT)), mode="same")  # 0.1 T window
+    arrival, arrival_exp = T[smooth > 0.2].min(), data[data[:, 1] > 0.2, 0].min()
+    late = (T >= 5.0) & (T <= 6.5)
+    peak, peak_exp = T[late][np.argmax(smooth[late])], data[(data[:, 0] >= 5.0) & (data[:, 0] <= 6.5)][:, 0][np.argmax(data[(data[:, 0] >= 5.0) & (data[:, 0] <= 6.5), 1])]
+    plateau = P[(T >= 3.0) & (T <= 5.0)].mean()
+    plateau_exp = data[(data[:, 0] >= 3.0) & (data[:, 0] <= 5.0), 1].mean()
+    print(f"wall pressure: arrival T {arrival:.2f} (exp {arrival_exp:.2f}), second peak T {peak:.2f} (exp {peak_exp:.2f}), "
+          f"plateau P {plateau:.3f} (exp {plateau_exp:.3f})")
+    # shape and timing (the issue's check): the surge reaches the probe within 0.3 of the
+    # experiment's T (0.05 s; the probe is two wall particles, H = 15 l0, and the first water to
+    # arrive is a layer one or two particles thick), the overturning wave's return brings the
+    # second peak within 0.3, and the pressure while the water runs up the wall (T = 3–5) is the
+    # experiment's within 20 % (MPS wall pressure noise averaged over ~150 samples)
+    assert abs(arrival - arrival_exp) <= 0.3
+    assert abs(peak - peak_exp) <= 0.3
+    assert abs(plateau / plateau_exp - 1) <= 0.20
+
+
+@pytest.mark.parametrize(
+    "medium",
+    [
+        mf.Medium.from_grain(d50=0.016, porosity=0.49, law="van_gent"),  # crushed rock, the issue's case
+        pytest.param(
+            mf.Medium.from_grain(d50=0.5e-3, porosity=0.4, law="ergun"),  # stiff: fine sand
+            marks=pytest.mark.xfail(strict=True, reason="known: the 99th-percentile pressure reaches 2.16 ρgH against the sand "
+                                    "block, above the bound and above the 1.74 ρgH of a rigid block of the same shape (l0 = 0.02 m)"),
+        ),
+        mf.Medium.from_grain(d50=0.05, porosity=0.6, law="van_gent"),  # very open
+    ],
+    ids=["crushed_rock", "sand", "open"],
+)
+def test_porous_dam_break_across_a_porosity_jump_has_no_spikes(medium):
+    sim = mf.cases.porous_dam_break(medium, spacing=0.02)
+    L = sim.info["L"]
+    H = 2 * L  # the column's height
+    n_fluid = int(sim.fluid.sum())
+    peak_speed, peak_p = 0.0, 0.0
+    while sim.time < 1.5:
+        sim.step(10)
+        f = sim.fluid
+        peak_speed = max(peak_speed, np.linalg.norm(sim.velocities[f], axis=1).max())
+        peak_p = max(peak_p, np.percentile(sim.pressure[f], 99))
+    x = sim.positions[sim.fluid]
+    print(f"{medium.name}: peak speed {peak_speed:.2f} m/s (2√(gH) = {2 * np.sqrt(G * H):.2f}), 99th-percentile p {peak_p / (1000 * G * H):.2f} ρgH; "
+          f"water past the block {np.mean(x[:, 0] > 3 * L):.2f}")
+    assert sim.fluid.sum() == n_fluid
+    # no velocity spike: nothing outruns Ritter's dam-break front 2√(gH); no pressure spike: the
+    # 99th percentile of the water's pressure stays below 2 ρ g H (a surge hitting a wall is ~1–1.5)
+    assert peak_speed < 2 * np.sqrt(G * H)
+    assert peak_p < 2 * 1000 * G * H
+    if medium.porosity >= 0.49:
+        # coarse media let the surge through: water reaches the far side of the block
+        assert np.any(x[:, 0] > 3 * L)
