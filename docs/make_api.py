@@ -24,6 +24,9 @@ MODULES = [
     "mpsflow.output",
     "mpsflow.plots",
     "mpsflow.sweep",
+    "mpsflow.paper",
+    "mpsflow.stability",
+    "mpsflow.checkpoint",
 ]
 """The modules documented, in order."""
 

@@ -155,3 +155,17 @@ def test_porous_dam_break_across_a_porosity_jump_has_no_spikes(medium):
     if medium.porosity >= 0.49:
         # coarse media let the surge through: water reaches the far side of the block
         assert np.any(x[:, 0] > 3 * L)
+
+
+def test_stability_study_tabulates_schemes_and_records_failures(tmp_path):
+    from mpsflow.stability import SCHEMES, stability_study
+
+    rows = stability_study(quick=True, out=str(tmp_path), progress=False,
+                           schemes={k: SCHEMES[k] for k in ("paper", "standard (default)")}, cases=["wall impact"])
+    paper, standard = rows
+    # the paper's formulation is selectable and fails its health check here: recorded, not raised
+    assert paper["scheme"] == "paper" and paper["error"].startswith("unstable at t =")
+    assert standard["error"] == "" and standard["impact: max energy / E0"] <= 1 + 1e-9
+    table = (tmp_path / "stability.md").read_text()
+    assert "| paper | unstable |" in table and "standard (default)" in table
+    assert (tmp_path / "stability.csv").read_text().startswith("scheme,case,error")

@@ -23,7 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--spacing", type=float, default=0.01, help="particle spacing l0 [m] (default 0.01, as in the paper)")
     parser.add_argument("--until", type=float, default=20.0, help="simulated time [s] (default 20)")
     parser.add_argument("--plot", default="mpsflow-seepage.png", help="where to write the plot")
-    parser.add_argument("--no-progress", action="store_true")
+    parser.add_argument("--no-progress", "--quiet", dest="no_progress", action="store_true", help="no progress bar")
 
 
 def main(args: argparse.Namespace) -> None:
