@@ -271,69 +271,61 @@ class Simulation:
             raise invalid("until", until, f"an end time within 2^62 steps of dt = {self.dt} s")
         total = max(0, int(round(remaining))) if remaining > 0 else 0
         if self.parameters["courant"] > 0:
-            return self._run_adaptive(end, rule, every, callback, watched, progress, checkpoint, checkpoint_every)
-        chunk = max(1, total // 200)
-        if every is not None:
-            chunk = max(1, round(min(every / self.dt, 2.0**62)))
-        if math.isfinite(next_checkpoint):
-            chunk = min(chunk, max(1, round(min(checkpoint_every / self.dt, 2.0**62))))
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
+            # adaptive step: advance in simulated time, landing on each sampling time
+            interval = every if every is not None else max((end - self.time) / 200, 1e-12)
+            if checkpoint_every is not None:
+                interval = min(interval, checkpoint_every)
+            slack = 1e-9 * interval
 
-            bar = tqdm(total=total, unit="step", desc="mpsflow", leave=True)
-        done = 0
-        try:
-            while done < total:
-                n = min(chunk, total - done)
-                self._engine.step(n)
-                done += n
-                for probe in watched:
-                    probe.record(self)
-                if bar is not None:
-                    bar.update(n)
-                    bar.set_postfix(t=f"{self.time:.3f}s", cg=self.solver_stats["iterations"], refresh=False)
-                if callback is not None and (every is None or done % chunk == 0):
-                    callback(self)
-                if self.time >= next_checkpoint - 0.5 * self.dt:
-                    self.save_checkpoint(checkpoint)
-                    next_checkpoint += checkpoint_every
-                if rule is not None and rule.check(self.time):
-                    break
-            if checkpoint is not None:
-                self.save_checkpoint(checkpoint)
-        finally:
-            if bar is not None:
-                if rule is not None and rule.converged:
-                    bar.set_description(f"mpsflow: steady at t = {self.time:.2f} s")
-                bar.close()
-        return self
-
-    def _run_adaptive(self, end, rule, every, callback, watched, progress, checkpoint, checkpoint_every) -> "Simulation":
-        """:meth:`run` with an adaptive step (``courant`` > 0): it advances in simulated time,
-        landing on each sampling time (every ``every`` s, default 1/200 of the run)."""
-        start = self.time
-        interval = every if every is not None else max((end - start) / 200, 1e-12)
-        if checkpoint_every is not None:
-            interval = min(interval, checkpoint_every)
-        next_checkpoint = math.inf if checkpoint is None or checkpoint_every is None else start + checkpoint_every
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-
-            bar = tqdm(total=round(max(end - start, 0.0), 6), unit="s", desc="mpsflow (adaptive Δt)", leave=True)
-        try:
-            while self.time < end - 1e-9 * interval:
+            def advance() -> float:
                 before = self.time
                 self._engine.advance_to(min(self.time + interval, end))
+                return round(self.time - before, 6)
+
+            def finished() -> bool:
+                return self.time >= end - slack
+
+            def sample_due() -> bool:
+                return True
+
+            bar_total, unit, desc = round(max(end - self.time, 0.0), 6), "s", "mpsflow (adaptive Δt)"
+        else:
+            chunk = max(1, total // 200)
+            if every is not None:
+                chunk = max(1, round(min(every / self.dt, 2.0**62)))
+            if math.isfinite(next_checkpoint):
+                chunk = min(chunk, max(1, round(min(checkpoint_every / self.dt, 2.0**62))))
+            slack, done = 0.5 * self.dt, [0]
+
+            def advance() -> float:
+                n = min(chunk, total - done[0])
+                self._engine.step(n)
+                done[0] += n
+                return n
+
+            def finished() -> bool:
+                return done[0] >= total
+
+            def sample_due() -> bool:
+                return every is None or done[0] % chunk == 0
+
+            bar_total, unit, desc = total, "step", "mpsflow"
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+
+            bar = tqdm(total=bar_total, unit=unit, desc=desc, leave=True)
+        try:
+            while not finished():
+                advanced = advance()
                 for probe in watched:
                     probe.record(self)
                 if bar is not None:
-                    bar.update(round(self.time - before, 6))
-                    bar.set_postfix(dt=f"{self.dt:.2e}s", steps=self.steps, cg=self.solver_stats["iterations"], refresh=False)
-                if callback is not None:
+                    bar.update(advanced)
+                    bar.set_postfix(t=f"{self.time:.3f}s", dt=f"{self.dt:.2e}s", cg=self.solver_stats["iterations"], refresh=False)
+                if callback is not None and sample_due():
                     callback(self)
-                if self.time >= next_checkpoint - 1e-9 * interval:
+                if self.time >= next_checkpoint - slack:
                     self.save_checkpoint(checkpoint)
                     next_checkpoint += checkpoint_every
                 if rule is not None and rule.check(self.time):
