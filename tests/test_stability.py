@@ -169,3 +169,25 @@ def test_stability_study_tabulates_schemes_and_records_failures(tmp_path):
     table = (tmp_path / "stability.md").read_text()
     assert "| paper | unstable |" in table and "standard (default)" in table
     assert (tmp_path / "stability.csv").read_text().startswith("scheme,case,error")
+
+
+def test_a_fixed_step_near_the_courant_limit_stays_healthy():
+    # C = Δt √(2 g · 2L) / l0 = 0.5 at the surge's velocity scale; the health check stops steps
+    # that move a particle more than a spacing (measured: C = 0.70 ran, 0.715 and 0.9 failed
+    # at t ≈ 0.27 s), so C = 0.5 is the largest round step with a margin
+    l0 = 0.02
+    sim = mf.cases.dam_break(spacing=l0, dt=0.5 * l0 / np.sqrt(2 * G * 2 * 0.14))
+    n = int(sim.fluid.sum())
+    sim.run(until=1.0)
+    assert sim.fluid.sum() == n and np.isfinite(sim.positions).all()
+
+
+@pytest.mark.parametrize("spacing, until", [(0.02, 2.0), pytest.param(0.0025, 0.5, marks=pytest.mark.slow)])
+def test_resolution_extremes_stay_healthy(spacing, until):
+    # the coarsest (7 × 14 particles in the column) and the finest resolution of the study; the
+    # health check runs every step (NaN, speed, Courant, wall penetration, domain)
+    sim = mf.cases.dam_break(spacing=spacing)
+    n = int(sim.fluid.sum())
+    sim.run(until=until)
+    assert sim.fluid.sum() == n
+    assert sim.surge_front() > 3.5 * sim.info["L"], "the surge reached the far wall"
