@@ -191,3 +191,23 @@ def test_resolution_extremes_stay_healthy(spacing, until):
     sim.run(until=until)
     assert sim.fluid.sum() == n
     assert sim.surge_front() > 3.5 * sim.info["L"], "the surge reached the far wall"
+
+
+@pytest.mark.slow
+def test_seepage_at_its_steepest_gradient_holds_60_s():
+    # glass beads, h2 = 0.30 m (the block's top): the steepest gradient of the paper's box
+    from mpsflow.probes import Discharge
+
+    sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30)
+    n0 = int(sim.fluid.sum())
+    q = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1)
+    sim.run(until=60.0, every=0.1, probes=[q])
+    entered, removed = sim.open_boundary_counts
+    assert sim.fluid.sum() == n0 + entered - sim.absorbed_at_inflow - removed
+    last = q.values[q.times >= 50.0]
+    spread = last.std() / last.mean()
+    print(f"discharge over the last 10 s: mean {last.mean():.3e} m²/s, spread {spread:.3f}")
+    # steady, not drifting or pulsing: the sample spread of a 2-l0 section (~60 particles, each
+    # with MPS velocity noise) was 5.6 % at 60 s; 10 % would flag a pulsing inlet (the first
+    # inflow form swung 0–2× its mean)
+    assert spread <= 0.10
