@@ -4,5 +4,5 @@ Each module listed in :data:`MODULES` defines ``NAME``, ``HELP`` and ``add_argum
 and ``main(args)``; :func:`mpsflow.cli.main` builds the parser from them.
 """
 
-MODULES = ["seepage", "paper", "run"]
+MODULES = ["seepage", "paper", "run", "study"]
 """Subcommand modules, in the order ``mpsflow --help`` lists them."""
