@@ -57,10 +57,10 @@ def test_tiny_study_writes_rows_and_files(tmp_path):
 
 
 def test_an_unstable_run_is_recorded_not_raised():
-    # the paper's explicit resistance blows up once (nΔt/C_r) g a > 2: fine sand at Δt = 4 ms
-    out = study.measure("porous_channel", {"spacing": 0.01, "dt": 0.05})
-    assert out["status"] == "ok" or "Error" in out["status"]
-    assert "wall_s" in out
+    # a dam break at a Courant number of 5 fails its health check in the first step
+    out = study.measure("dam_break", {"spacing": 0.02, "courant": 5.0})
+    assert out["status"].startswith("UnstableError")
+    assert math.isnan(out["error"]) and "wall_s" in out
 
 
 def test_study_command_is_registered():
