@@ -135,16 +135,16 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     # porous channel: the start-up is uniform flow, so the error is the time integration's
     add("porous_channel", "dt", (1e-3, 5e-4, 2e-4, 1e-4) if quick else (2e-3, 1e-3, 5e-4, 2e-4, 1e-4, 5e-5))
     add("porous_channel", "spacing", (0.02, 0.01, 0.005) if quick else (0.02, 0.01, 0.005, 0.0025))
-    # tank at rest (3 s each; in the quick study only the spacing and the PPE source)
-    add("hydrostatic_tank", "spacing", (0.02, 0.01) if quick else (0.02, 0.01, 0.005, 0.0025))
+    # tank at rest (3 s each): the pressure is the measured quantity, so the PPE's knobs matter
+    add("hydrostatic_tank", "spacing", (0.02, 0.01, 0.005) if quick else (0.02, 0.01, 0.005, 0.0025))
     add("hydrostatic_tank", "source_term", ("number_density", "mixed"))
+    add("hydrostatic_tank", "cg_tolerance", (1e-3, 1e-6, 1e-8) if quick else (1e-3, 1e-4, 1e-6, 1e-8, 1e-10))
+    add("hydrostatic_tank", "preconditioner", ("jacobi", "ic0", "mic0"))
+    add("hydrostatic_tank", "laplacian_radius", (2.1, 3.1))
     if not quick:
-        add("hydrostatic_tank", "cg_tolerance", (1e-3, 1e-4, 1e-6, 1e-8, 1e-10))
-        add("hydrostatic_tank", "preconditioner", ("jacobi", "ic0", "mic0"))
-        add("hydrostatic_tank", "laplacian_radius", (2.1, 3.1))
         add("hydrostatic_tank", "dt", (2e-3, 1e-3, 5e-4))
     # dam break
-    add("dam_break", "spacing", (0.02, 0.01, 0.005) if quick else (0.02, 0.01, 0.005, 0.0025, 0.00125))
+    add("dam_break", "spacing", (0.02, 0.01, 0.005, 0.0025) if quick else (0.02, 0.01, 0.005, 0.0025, 0.00125))
     add("dam_break", "courant", (0.1, 0.2, 0.4) if quick else (0.05, 0.1, 0.2, 0.3, 0.4))
     add("dam_break", "cg_tolerance", (1e-3, 1e-4, 1e-6, 1e-8, 1e-10) if not quick else (1e-3, 1e-4, 1e-6, 1e-8))
     add("dam_break", "preconditioner", ("jacobi", "ic0", "mic0"))
@@ -389,6 +389,11 @@ def _against_finest(rows: list[dict]) -> None:
     finest = min(seep, key=lambda r: r["settings"]["spacing"])
     q0, u0 = finest["others"]["q m2/s"], finest["others"]["u_middle m/s"]
     for r in rows:
+        if r["case"] == "seepage" and r["status"] == "ok" and r["settings"].get("dim", 2) == 3:
+            same = [t for t in seep if t["settings"]["spacing"] == r["settings"]["spacing"]]
+            if same:
+                r["others"]["q vs 2-D at the same l0 %"] = 100 * (r["others"]["q m2/s"] / same[0]["others"]["q m2/s"] - 1)
+                r["others"]["u_middle vs 2-D at the same l0 %"] = 100 * (r["others"]["u_middle m/s"] / same[0]["others"]["u_middle m/s"] - 1)
         if r["case"] == "seepage" and r["status"] == "ok":
             r["others"][f"q vs finest (l0 = {finest['settings']['spacing']:g}) %"] = 100 * abs(r["others"]["q m2/s"] / q0 - 1)
             r["others"][f"u_middle vs finest (l0 = {finest['settings']['spacing']:g}) %"] = 100 * abs(r["others"]["u_middle m/s"] / u0 - 1)
@@ -492,6 +497,7 @@ def plot(rows: Sequence[dict], path: str) -> str:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
     cases = [c for c in CASES if any(r["case"] == c for r in rows)]
     ncol = min(3, len(cases))
@@ -508,6 +514,8 @@ def plot(rows: Sequence[dict], path: str) -> str:
                 pts = sorted(pts, key=lambda r: -float(r["value"]))
             line, = ax.plot([r["wall_s"] for r in pts], [r["error"] for r in pts], marker=markers[knob], ms=5, lw=1.2, label=KNOB_LABELS[knob])
             for r in pts:
+                if r["default"]:
+                    continue  # the star marks it
                 ax.annotate(r["label"].split("= ")[-1], (r["wall_s"], r["error"]), fontsize=6, xytext=(3, 3), textcoords="offset points", color=line.get_color())
         front = pareto([(r["wall_s"], r["error"]) for r in mine])
         if front:
@@ -517,6 +525,11 @@ def plot(rows: Sequence[dict], path: str) -> str:
             ax.plot([default[0]["wall_s"]], [default[0]["error"]], marker="*", ms=15, mfc="gold", mec="k", ls="none", label="defaults")
         ax.set_xscale("log")
         ax.set_yscale("log")
+        for axis in (ax.xaxis, ax.yaxis):
+            axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_minor_locator(LogLocator(base=10, subs=(2.0, 5.0)))
+            axis.set_minor_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            axis.set_tick_params(which="minor", labelsize=7)
         unit = "RMS in Z" if case == "dam_break" else "error [%]"
         ax.set(xlabel="wall time [s] (one core)", ylabel=unit, title=CASES[case])
         ax.title.set_fontsize(9)
