@@ -53,7 +53,7 @@ CASES = {
 METRICS = {
     "poiseuille": "max |u − u_exact| over the section profile at t = 1 s (near steady), % of u_max; exact: Morris et al. (1997) series",
     "porous_channel": "max |ū − u_exact(t)| over 25 samples t ≤ 0.05 s, % of u∞; exact: Riccati start-up solution",
-    "hydrostatic_tank": "max |p̄ − ρg(H − z)| / ρg(H − z) over the layers below the top two, p̄ = layer mean over 2–3 s, %",
+    "hydrostatic_tank": "max |p̄ − ρg(H − z)| / ρg(H − z) over the layers deeper than 2 cm, p̄ = layer mean over 2–3 s, %",
     "dam_break": "RMS of Z_sim − Z_data, Z = x_front/L, at the data's T ≤ 2.3 (Koshizuka & Oka 1996), no time shift",
     "seepage": "|q/q_DF − 1|, %: middle-section discharge at steady state vs Dupuit–Forchheimer with a free outfall (Charnyi for b = 0; an estimate)",
 }
@@ -241,10 +241,13 @@ def _tank(s: dict[str, Any]) -> dict[str, Any]:
     mean = total / samples
     zc = (np.arange(layers) + 0.5) * l0
     exact = RHO * G * (H - zc)
-    keep = slice(0, layers - 2)
+    # layers deeper than 2 cm: the test's "below the top two layers" at l0 = 0.01 m, at a depth
+    # that does not move with l0 (relative errors grow without bound towards the surface, p → 0)
+    keep = zc < H - 0.02
     err = np.abs(mean - exact)[keep] / exact[keep]
     speed = np.linalg.norm(sim.velocities[sim.fluid], axis=1)
     return {"error": 100 * float(err.max()), "others": {"bulk (lower half) %": 100 * float(err[: len(err) // 2].max()),
+            "max |Δp| / ρgH, all layers %": 100 * float(np.abs(mean - exact).max() / (RHO * G * H)),
             "RMS speed m/s": float(np.sqrt((speed**2).mean()))},
             "particles": len(sim.positions), "steps": sim.steps, "cg_per_step": _cg(sim)}
 
@@ -363,6 +366,10 @@ def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: boo
                 done[key] = run_isolated(r["case"], r["settings"], timeout=timeout)
                 if bar is not None:
                     bar.update(1)
+                if out is not None:  # an interrupted study keeps what it did
+                    os.makedirs(out, exist_ok=True)
+                    with open(os.path.join(out, "partial.jsonl"), "a") as f:
+                        f.write(json.dumps({"case": r["case"], "settings": r["settings"], **done[key]}) + "\n")
             m = done[key]
             default = r["settings"] == DEFAULTS[r["case"]]
             rows.append({
@@ -378,6 +385,9 @@ def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: boo
     _against_finest(rows)
     if out is not None:
         write_outputs(rows, out, wall=time.perf_counter() - start, quick=quick)
+        partial = os.path.join(out, "partial.jsonl")
+        if os.path.exists(partial):
+            os.remove(partial)
     return rows
 
 
