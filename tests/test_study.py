@@ -52,6 +52,9 @@ def test_tiny_study_writes_rows_and_files(tmp_path):
     with open(tmp_path / "study.csv") as f:
         table = list(csv.DictReader(f))
     assert [float(t["value"]) for t in table] == [1e-3, 5e-4]
+    again = study.read_csv(str(tmp_path / "study.csv"))
+    assert [a["error"] for a in again] == [r["error"] for r in rows]
+    assert [a["settings"] for a in again] == [r["settings"] for r in rows]
     assert "porous channel" in (tmp_path / "study.md").read_text()
     assert "time step" in (tmp_path / "convergence.md").read_text()
 

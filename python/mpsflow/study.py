@@ -370,15 +370,7 @@ def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: boo
                     os.makedirs(out, exist_ok=True)
                     with open(os.path.join(out, "partial.jsonl"), "a") as f:
                         f.write(json.dumps({"case": r["case"], "settings": r["settings"], **done[key]}) + "\n")
-            m = done[key]
-            default = r["settings"] == DEFAULTS[r["case"]]
-            rows.append({
-                "case": r["case"], "knob": r["knob"], "value": r["value"], "label": _label(r["knob"], r["value"]),
-                "default": bool(default), "metric": METRICS[r["case"]], "error": m.get("error", math.nan),
-                "wall_s": m.get("wall_s", math.nan), "particles": m.get("particles", 0), "steps": m.get("steps", 0),
-                "cg_per_step": m.get("cg_per_step", math.nan), "peak_mib": m.get("peak_mib", math.nan),
-                "status": m.get("status", "?"), "others": dict(m.get("others", {})), "settings": r["settings"],
-            })
+            rows.append(_row(r, done[key]))
     finally:
         if bar is not None:
             bar.close()
@@ -388,6 +380,52 @@ def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: boo
         partial = os.path.join(out, "partial.jsonl")
         if os.path.exists(partial):
             os.remove(partial)
+    return rows
+
+
+def _row(run: dict[str, Any], m: dict[str, Any]) -> dict[str, Any]:
+    """A table row from a ladder entry and its measurement."""
+    return {
+        "case": run["case"], "knob": run["knob"], "value": run["value"], "label": _label(run["knob"], run["value"]),
+        "default": run["settings"] == DEFAULTS[run["case"]], "metric": METRICS[run["case"]], "error": m.get("error", math.nan),
+        "wall_s": m.get("wall_s", math.nan), "particles": m.get("particles", 0), "steps": m.get("steps", 0),
+        "cg_per_step": m.get("cg_per_step", math.nan), "peak_mib": m.get("peak_mib", math.nan),
+        "status": m.get("status", "?"), "others": dict(m.get("others", {})), "settings": run["settings"],
+    }
+
+
+def rows_from_partial(path: str, quick: bool = False) -> list[dict]:
+    """The table of an interrupted study from its ``partial.jsonl``: the ladder's rows whose run
+    finished (the further outputs can then be written with :func:`write_outputs`)."""
+    done = {}
+    with open(path) as f:
+        for line in f:
+            if line.strip():
+                m = json.loads(line)
+                done[_key(m.pop("case"), m.pop("settings"))] = m
+    rows = [_row(r, done[_key(r["case"], r["settings"])]) for r in ladder(quick) if _key(r["case"], r["settings"]) in done]
+    _against_finest(rows)
+    return rows
+
+
+def read_csv(path: str) -> list[dict]:
+    """The rows of a ``study.csv`` (to write the other outputs again with :func:`write_outputs`)."""
+    rows = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            row: dict[str, Any] = dict(r)
+            for k in ("error", "wall_s", "cg_per_step", "peak_mib"):
+                row[k] = float(row[k])
+            for k in ("particles", "steps"):
+                row[k] = int(float(row[k]))
+            row["default"] = row["default"] == "True"
+            row["others"] = json.loads(row["others"])
+            try:
+                row["value"] = float(row["value"]) if row["knob"] != "dim" else int(row["value"])
+            except ValueError:
+                pass
+            row["settings"] = json.loads(row["settings"]) if row.get("settings") else {}
+            rows.append(row)
     return rows
 
 
@@ -445,7 +483,7 @@ def convergence(rows: Sequence[dict]) -> list[dict]:
 
 # --- outputs ----------------------------------------------------------------------------------
 
-COLUMNS = ["case", "knob", "value", "label", "default", "error", "wall_s", "particles", "steps", "cg_per_step", "peak_mib", "status", "others", "metric"]
+COLUMNS = ["case", "knob", "value", "label", "default", "error", "wall_s", "particles", "steps", "cg_per_step", "peak_mib", "status", "others", "metric", "settings"]
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -463,7 +501,7 @@ def write_csv(rows: Sequence[dict], path: str) -> str:
         w = csv.writer(f)
         w.writerow(COLUMNS)
         for r in rows:
-            w.writerow([json.dumps(r["others"], sort_keys=True) if c == "others" else r[c] for c in COLUMNS])
+            w.writerow([json.dumps(r[c], sort_keys=True) if c in ("others", "settings") else r[c] for c in COLUMNS])
     return path
 
 
@@ -478,6 +516,7 @@ def markdown(rows: Sequence[dict]) -> str:
                   "|---|---|---|---|---|---|---|---|---|---|---|"]
         for r in mine:
             others = "; ".join(f"{k} {_fmt(v)}" for k, v in r["others"].items() if k not in ("q m2/s", "u_middle m/s", "dt s"))
+            others = others.replace("|", "\\|")
             lines.append(f"| {r['knob']} | {r['label']} | {_fmt(r['default'])} | {_fmt(r['error'])} | {_fmt(r['wall_s'])} | "
                          f"{r['particles']} | {r['steps']} | {_fmt(r['cg_per_step'])} | {_fmt(r['peak_mib'])} | {others} | {r['status']} |")
         lines.append("")
