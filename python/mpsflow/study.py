@@ -477,7 +477,7 @@ def convergence(rows: Sequence[dict]) -> list[dict]:
             continue
         out.append({"case": case, "knob": knob, "values": [p[0] for p in pts], "errors": [p[1] for p in pts],
                     "order": observed_order([p[0] for p in pts], [p[1] for p in pts]),
-                    "last_pair": observed_order([p[0] for p in pts[:2]], [p[1] for p in pts[:2]])})
+                    "finest_pair": observed_order([p[0] for p in pts[:2]], [p[1] for p in pts[:2]])})
     return out
 
 
@@ -524,10 +524,10 @@ def markdown(rows: Sequence[dict]) -> str:
 
 
 def convergence_markdown(conv: Sequence[dict]) -> str:
-    lines = ["| case | knob | values | errors | observed order (least squares) | order of the two coarsest |", "|---|---|---|---|---|---|"]
+    lines = ["| case | knob | values | errors | observed order (least squares) | order between the two finest |", "|---|---|---|---|---|---|"]
     for c in conv:
         lines.append(f"| {CASES[c['case']]} | {KNOB_LABELS[c['knob']]} | {', '.join(f'{v:g}' for v in c['values'])} | "
-                     f"{', '.join(_fmt(e) for e in c['errors'])} | {_fmt(c['order'], 2)} | {_fmt(c['last_pair'], 2)} |")
+                     f"{', '.join(_fmt(e) for e in c['errors'])} | {_fmt(c['order'], 2)} | {_fmt(c['finest_pair'], 2)} |")
     return "\n".join(lines)
 
 
