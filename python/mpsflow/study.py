@@ -523,11 +523,15 @@ def markdown(rows: Sequence[dict]) -> str:
     return "\n".join(lines)
 
 
+def _order(p: float) -> str:
+    return "–" if not math.isfinite(p) else f"{round(p, 2) + 0.0:.2f}"
+
+
 def convergence_markdown(conv: Sequence[dict]) -> str:
     lines = ["| case | knob | values | errors | observed order (least squares) | order between the two finest |", "|---|---|---|---|---|---|"]
     for c in conv:
         lines.append(f"| {CASES[c['case']]} | {KNOB_LABELS[c['knob']]} | {', '.join(f'{v:g}' for v in c['values'])} | "
-                     f"{', '.join(_fmt(e) for e in c['errors'])} | {_fmt(c['order'], 2)} | {_fmt(c['finest_pair'], 2)} |")
+                     f"{', '.join(_fmt(e) for e in c['errors'])} | {_order(c['order'])} | {_order(c['finest_pair'])} |")
     return "\n".join(lines)
 
 
