@@ -22,7 +22,11 @@ box's discharge against the Dupuit–Forchheimer discharge with a free outfall (
 formula for b = 0; an estimate for b > 0), its middle velocity against the 1-D Forchheimer velocity
 at the run's gradient (an estimate), and both against the finest run of the study.
 
-The engine has no unpreconditioned CG: the preconditioner ladder is Jacobi, IC(0), MIC(0).
+The engine has no unpreconditioned CG: the preconditioner ladder is Jacobi, IC(0), MIC(0). A run
+that fails its health check (``UnstableError``) or times out is recorded in its row (``status``),
+not raised. While the study runs, each result is appended to ``partial.jsonl`` in the output folder
+(:func:`rows_from_partial` reads an interrupted study back); :func:`read_csv` reads ``study.csv``
+back, and :func:`write_outputs` writes the tables and the plot again from rows.
 """
 
 from __future__ import annotations
