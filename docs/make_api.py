@@ -26,6 +26,7 @@ MODULES = [
     "mpsflow.sweep",
     "mpsflow.paper",
     "mpsflow.stability",
+    "mpsflow.study",
     "mpsflow.checkpoint",
 ]
 """The modules documented, in order."""

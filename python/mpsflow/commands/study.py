@@ -1,4 +1,8 @@
-"""``mpsflow study accuracy [--quick] [--out DIR]``: accuracy against cost.
+"""``mpsflow study accuracy|stability [--quick] [--out DIR]``: accuracy against cost, and the
+hard cases under each stabilisation scheme (``stability``: see :mod:`mpsflow.stability`; it writes
+``stability.csv`` and ``stability.md``).
+
+``accuracy``:
 
 Runs each reference case (plane Poiseuille, the porous channel's start-up, the tank at rest, the
 dam-break front, the seepage box) along ladders of single knobs — particle spacing, time step
@@ -17,11 +21,12 @@ import argparse
 import time
 
 NAME = "study"
-HELP = "accuracy against cost: error vs wall time along single knobs for each reference case"
+HELP = "accuracy against cost (error vs wall time along single knobs), or stability under each scheme"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["accuracy"], help="which study (accuracy: error against wall time)")
+    parser.add_argument("what", choices=["accuracy", "stability"],
+                        help="which study (accuracy: error against wall time; stability: the hard cases under each scheme)")
     parser.add_argument("--quick", action="store_true", help="fewer, coarser settings (a few minutes)")
     parser.add_argument("--out", default="mpsflow-study", metavar="DIR", help="output folder (default mpsflow-study)")
     parser.add_argument("--timeout", type=float, default=None, help="longest wall time of one run [s] (default: none)")
@@ -32,6 +37,14 @@ def main(args: argparse.Namespace) -> int:
     from .. import study
 
     start = time.perf_counter()
+    if args.what == "stability":
+        from .. import stability
+
+        out = args.out if args.out != "mpsflow-study" else "mpsflow-stability"
+        rows = stability.stability_study(quick=args.quick, out=out, progress=not args.quiet)
+        print(f"{len(rows)} runs in {time.perf_counter() - start:.0f} s; written to {out}/: stability.csv, stability.md\n")
+        print(stability.markdown(rows))
+        return 0
     rows = study.accuracy_study(quick=args.quick, out=args.out, progress=not args.quiet, timeout=args.timeout)
     wall = time.perf_counter() - start
     failed = [r for r in rows if r["status"] != "ok"]
