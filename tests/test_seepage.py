@@ -14,7 +14,7 @@ import mpsflow as mf
 from mpsflow.paper import fit_forchheimer, fit_forchheimer_a, run_seepage
 from mpsflow.probes import Depth, Discharge, seepage_probes, steady
 
-H2 = 0.20  # the middle of the paper's range of depths (0.06–0.30 m in `mpsflow paper`)
+H2 = 0.20  # the middle of the paper's range of depths (0.04–0.30 m in `mpsflow paper`)
 
 
 @pytest.fixture(scope="module")
@@ -104,7 +104,7 @@ def test_middle_velocity_against_the_1d_forchheimer_velocity(seepage):
     # i (h2 + h1)/(2 h_mid), 5–12 % below i (h1/h2 = 0.3–0.45), while the seepage face lifts the
     # surface above the Dupuit parabola towards the outflow end and steepens it there. At this
     # depth the two nearly cancel (measured +1 %), so the 10 % holds with room; over the
-    # paper's range the ratio runs from 0.88 (h2 = 0.06 m) to 1.11 (0.30 m), docs/validation.md.
+    # paper's range the ratio runs from 0.85 (h2 = 0.04 m) to 1.11 (0.30 m), docs/validation.md.
     assert abs(u / u_1d - 1) <= 0.10
 
 

@@ -29,7 +29,7 @@ MEDIA = {"gravel1": _media.GRAVEL_1, "gravel2": _media.GRAVEL_2, "glass_beads": 
 PAPER_TABLE_4 = {"gravel1": (37.0, 4.86), "gravel2": (37.0, 3.41), "glass_beads": (66.7, 5.62)}
 """Table 4 of the paper: coefficient a [s/m] of the computation (1/k_s) and of the experiment."""
 
-DEFAULT_H2 = (0.06, 0.10, 0.15, 0.20, 0.25, 0.30)
+DEFAULT_H2 = (0.04, 0.06, 0.10, 0.15, 0.20, 0.25, 0.30)
 """Inflow depths h2 [m] of the sweep (the block is 0.30 m high)."""
 
 
