@@ -211,3 +211,20 @@ def test_seepage_at_its_steepest_gradient_holds_60_s():
     # with MPS velocity noise) was 5.6 % at 60 s; 10 % would flag a pulsing inlet (the first
     # inflow form swung 0–2× its mean)
     assert spread <= 0.10
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="known: at l0 = 0.01 m the tank churns at 0.053 √(gH) RMS after 10 s, its kinetic "
+                   "energy still grows slowly and the instantaneous bottom pressure is off by several per cent; "
+                   "no scheme here reaches the issue's targets (docs/stability)")
+def test_tank_at_rest_for_10_s_meets_the_quiet_targets():
+    from mpsflow.stability import tank_at_rest
+
+    r = tank_at_rest({}, quick=False)
+    print(r)
+    assert r["tank: particles lost"] == 0
+    # the targets: RMS speed ≤ 1e-3 √(gH), bottom pressure within 2 %, kinetic energy not
+    # growing over the last half
+    assert r["tank: RMS speed / √(gH)"] <= 1e-3
+    assert abs(r["tank: bottom pressure error"]) <= 0.02
+    assert r["tank: KE slope [J/kg/s per particle]"] <= 0.0
