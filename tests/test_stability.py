@@ -56,34 +56,23 @@ def _buchner():
     return d[np.argsort(d[:, 0])]
 
 
-def _energy(sim):
-    """Kinetic plus potential energy of the water per unit mass, summed over particles [m²/s²]."""
-    f = sim.fluid
-    return 0.5 * (sim.velocities[f] ** 2).sum() + G * sim.positions[f, -1].sum()
-
-
 @pytest.fixture(scope="module")
 def wall_impact():
     """Dam break in Buchner's (2002) geometry — a column H × 2H in a tank 5.366 H long, H = 0.3 m
     (the data are in T = t √(g/H), P = p/(ρ g H), so any H compares), l0 = H/15 — run to T = 7:
     the surge hits the far wall, runs up, overturns and falls back."""
-    l0, H = 0.02, 0.3
-    tank = round(5.366 * H / l0) * l0
-    scene = mf.Scene(spacing=l0)
-    scene.add_tank(mf.Box((0, 0), (tank, 2.5 * H)))
-    scene.add_water(mf.Box((0, 0), (2 * H, H)))
-    sim = mf.Simulation(scene, dt=0.2 * l0 / np.sqrt(2 * G * H))
-    x = sim.positions
-    # the pressure probe: the wall's pressure-layer particles at 0.2 H (± l0) on the far wall
-    probe = (sim.kind == mf.WALL) & (np.abs(x[:, 0] - (tank + 0.5 * l0)) < 1e-9) & (np.abs(x[:, 1] - 0.2 * H) <= 1.01 * l0)
-    n_fluid, e0 = int(sim.fluid.sum()), _energy(sim)
+    from mpsflow.stability import mechanical_energy
+
+    sim = mf.cases.wall_impact(spacing=0.02, height=0.3)
+    H, probe = sim.info["H"], sim.info["probe"]
+    n_fluid, e0 = int(sim.fluid.sum()), mechanical_energy(sim)
     T, P, E = [], [], []
     while sim.time * np.sqrt(G / H) < 7.0:
         sim.step(2)
         T.append(sim.time * np.sqrt(G / H))
         P.append(sim.pressure[probe].mean() / (1000.0 * G * H))
-        E.append(_energy(sim))
-    return sim, n_fluid, e0, np.array(T), np.array(P), np.array(E), int(probe.sum())
+        E.append(mechanical_energy(sim))
+    return sim, n_fluid, e0, np.array(T), np.array(P), np.array(E), len(probe)
 
 
 def test_wall_impact_keeps_its_water_and_never_gains_energy(wall_impact):

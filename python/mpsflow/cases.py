@@ -8,7 +8,7 @@ from typing import Any
 
 from .errors import invalid
 from .media import Medium
-from .scene import Box, Scene
+from .scene import WALL, Box, Scene
 from .simulation import Simulation
 
 G = 9.81
@@ -69,6 +69,27 @@ def dam_break(spacing: float = 0.01, dt: float | None = None, dim: int = 2, dept
         dt = _courant_dt(spacing, math.sqrt(2 * G * 2 * L))
     sim = Simulation(scene, dt=dt, **options)
     sim.info = {"L": L, "tank_width": 4 * L}
+    return sim
+
+
+def wall_impact(spacing: float = 0.02, height: float = 0.3, dt: float | None = None, **options: Any) -> Simulation:
+    """Dam break in Buchner's (2002) geometry (wall-pressure data in ../shared/data): a water
+    column ``height`` H high and 2H long at the left of a tank 5.366 H long (2.5 H high), 2-D. The
+    surge hits the far wall, runs up, overturns and falls back. ``sim.info["probe"]`` holds the
+    indices of the far wall's pressure-layer particles at 0.2 H (± l0), Buchner's pressure gauge;
+    nondimensionalise with T = t √(g/H), P = p/(ρ g H)."""
+    _check(dict(spacing=spacing, height=height, dt=dt), optional=("dt",))
+    H = height
+    tank = round(5.366 * H / spacing) * spacing
+    scene = Scene(spacing=spacing, dim=2)
+    scene.add_tank(Box((0, 0), (tank, 2.5 * H)))
+    scene.add_water(Box((0, 0), (2 * H, H)))
+    if dt is None:
+        dt = _courant_dt(spacing, math.sqrt(2 * G * H))
+    sim = Simulation(scene, dt=dt, **options)
+    x, kind = sim.positions, sim.kind
+    gauge = (kind == WALL) & (abs(x[:, 0] - (tank + 0.5 * spacing)) < 1e-9) & (abs(x[:, 1] - 0.2 * H) <= 1.01 * spacing)
+    sim.info = {"H": H, "tank": tank, "probe": [int(i) for i in gauge.nonzero()[0]]}
     return sim
 
 

@@ -68,21 +68,20 @@ def tank_at_rest(options: dict, quick: bool) -> dict[str, float]:
     }
 
 
+def mechanical_energy(sim) -> float:
+    """Kinetic plus potential energy of the water per unit mass, summed over particles [m²/s²]."""
+    f = sim.fluid
+    return float(0.5 * (sim.velocities[f] ** 2).sum() + G * sim.positions[f, -1].sum())
+
+
 def wall_impact(options: dict, quick: bool) -> dict[str, float]:
     import mpsflow as mf
 
-    l0, H = (0.02, 0.3) if quick else (0.01, 0.3)
-    tank = round(5.366 * H / l0) * l0
-    scene = mf.Scene(spacing=l0)
-    scene.add_tank(mf.Box((0, 0), (tank, 2.5 * H)))
-    scene.add_water(mf.Box((0, 0), (2 * H, H)))
-    sim = mf.Simulation(scene, dt=0.2 * l0 / math.sqrt(2 * G * H), **options)
-    x = sim.positions
-    probe = (sim.kind == mf.WALL) & (np.abs(x[:, 0] - (tank + 0.5 * l0)) < 1e-9) & (np.abs(x[:, 1] - 0.2 * H) <= 1.01 * l0)
+    sim = mf.cases.wall_impact(spacing=0.02 if quick else 0.01, **options)
+    H, probe = sim.info["H"], sim.info["probe"]
 
     def energy() -> float:
-        f = sim.fluid
-        return 0.5 * (sim.velocities[f] ** 2).sum() + G * sim.positions[f, 1].sum()
+        return mechanical_energy(sim)
 
     e0, e_max, T, P = energy(), -math.inf, [], []
     while sim.time * math.sqrt(G / H) < 6.0:

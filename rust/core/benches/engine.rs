@@ -60,7 +60,7 @@ impl Fixture {
     fn equation(&self) -> PressureEquation {
         let p = &self.particles;
         let stencil = Stencil { positions: &p.position, kinds: &p.kind, domain: &self.domain, neighbors: &self.list, parallel: false };
-        assemble(&stencil, &self.kernel, &self.surface, &self.source, 1000.0 * 0.45e-9 / 1e-6)
+        assemble(&stencil, &self.kernel, &self.surface, None, &self.source, 1000.0 * 0.45e-9 / 1e-6)
     }
 }
 

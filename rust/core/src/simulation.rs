@@ -544,11 +544,8 @@ impl<const D: usize> Simulation<D> {
         let equation = {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             let shift = rho * self.params.compressibility / (dt * dt);
-            let mut equation = pressure::assemble(&stencil, &self.kernel_laplacian, &self.given, &self.source, shift);
-            if let Some(Inflow::Buffer(_)) = self.inflow {
-                pressure::add_given_pressure(&stencil, &self.kernel_laplacian, &self.particles.pressure, &self.given, &equation.particle_of, &mut equation.rhs);
-            }
-            equation
+            let given_pressure = matches!(self.inflow, Some(Inflow::Buffer(_))).then_some(&self.particles.pressure[..]);
+            pressure::assemble(&stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.source, shift)
         };
         self.times.assembly += t.elapsed();
 

@@ -82,20 +82,18 @@ impl InflowBuffer {
     /// spacing behind the first fluid particle in front of it — the front closes a twentieth of
     /// the difference per step (a 20-step time constant, far shorter than the time the water takes
     /// to move a spacing, and long against the step-to-step jitter of single particles), at most
-    /// 0.05 l0 per step. NaN where the row has no fluid within 2 l0 in front.
-    pub fn speed_at<const D: usize>(&self, particles: &Particles<D>, z: f64, front: f64, dt: f64, spacing: f64) -> f64 {
+    /// 0.05 l0 per step. NaN where the row has no fluid within 2 l0 in front. `ahead`: the fluid
+    /// particles within 2 l0 in front of the face (the only ones it looks at).
+    pub fn speed_at<const D: usize>(&self, particles: &Particles<D>, ahead: &[usize], z: f64, front: f64, dt: f64, spacing: f64) -> f64 {
         if let Some(s) = self.speed {
             return s;
         }
         let mut nearest = f64::INFINITY;
-        for i in 0..particles.len() {
-            if particles.kind[i] != Kind::Fluid {
-                continue;
-            }
+        for &i in ahead {
             let x = &particles.position[i];
-            let ahead = -self.behind(x);
-            if ahead > -spacing && ahead <= 2.0 * spacing && (x[D - 1] - z).abs() < 0.5 * spacing {
-                nearest = nearest.min(ahead);
+            let distance = -self.behind(x);
+            if distance > -spacing && distance <= 2.0 * spacing && (x[D - 1] - z).abs() < 0.5 * spacing {
+                nearest = nearest.min(distance);
             }
         }
         if !nearest.is_finite() {
@@ -126,8 +124,12 @@ impl InflowBuffer {
                 }
             }
         }
+        // the water in front of the face, found once: the rows' speeds and the crowding check use it
+        let ahead: Vec<usize> = (0..particles.len())
+            .filter(|&i| particles.kind[i] == Kind::Fluid && self.behind(&particles.position[i]) >= -2.0 * spacing)
+            .collect();
         for r in rows.iter_mut() {
-            r.2 = self.speed_at(particles, r.0, r.1, dt, spacing);
+            r.2 = self.speed_at(particles, &ahead, r.0, r.1, dt, spacing);
         }
         // rows with no fluid in front (a dip of the surface at the face) move with the others
         if self.speed.is_none() && !rows.is_empty() {
@@ -142,7 +144,7 @@ impl InflowBuffer {
         let close = 0.5 * spacing;
         let n = particles.len();
         // fluid just in front of the face: the only fluid an inflow particle can come close to
-        let front: Vec<usize> = (0..n).filter(|&i| particles.kind[i] == Kind::Fluid && self.behind(&particles.position[i]) > -spacing).collect();
+        let front: Vec<usize> = ahead.into_iter().filter(|&i| self.behind(&particles.position[i]) > -spacing).collect();
         let mut done = BufferUpdate::default();
         let mut keep = vec![true; n];
         for i in 0..n {

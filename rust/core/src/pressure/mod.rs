@@ -45,6 +45,10 @@ impl PressureEquation {
 /// Assembles `A p = b` at the current positions.
 ///
 /// * `given[i]`: particle `i` has a given pressure (free surface or inflow) and no unknown;
+/// * `given_pressure`: the given pressures where some are not zero (inflow particles): a
+///   neighbour `j` of given pressure `p_j` adds `c w_ij p_j` to row `i`'s right-hand side (the
+///   diagonal already holds `c w_ij`, from `c Σ_j w_ij (p_i − p_j)` of eq. 6); `None` when every
+///   given pressure is 0 (free surface only);
 /// * `source[i]`: `b_i` of particle `i` (only read for unknowns);
 /// * `diagonal_shift`: `ρα/Δt²` of the compressibility term (0 for the paper's incompressible form).
 ///
@@ -56,6 +60,7 @@ pub fn assemble<const D: usize>(
     stencil: &Stencil<'_, D>,
     kernel: &KernelConstants,
     given: &[bool],
+    given_pressure: Option<&[f64]>,
     source: &[f64],
     diagonal_shift: f64,
 ) -> PressureEquation {
@@ -78,11 +83,12 @@ pub fn assemble<const D: usize>(
     let (row_of, particle_of) = (row_of, particle_of);
     // appends row r: the off-diagonal entries of the neighbours with an unknown, the diagonal
     // (neighbours with a given pressure only add to it) and a sort if the neighbours came unsorted
-    let row = |r: usize, idx: &mut Vec<u32>, val: &mut Vec<f64>| {
+    let row = |r: usize, idx: &mut Vec<u32>, val: &mut Vec<f64>, rhs: &mut Vec<f64>| {
         let start = idx.len();
         let r32 = r as u32;
         let mut diagonal = diagonal_shift;
         let mut at = usize::MAX;
+        let mut b = source[particle_of[r] as usize];
         stencil.for_neighbors(particle_of[r] as usize, kernel.re, |j, _, w| {
             if stencil.kinds[j].has_pressure() {
                 let cw = c * w;
@@ -96,9 +102,14 @@ pub fn assemble<const D: usize>(
                     }
                     idx.push(rj);
                     val.push(-cw);
+                } else if let Some(p) = given_pressure {
+                    if given[j] && p[j] != 0.0 {
+                        b += cw * p[j];
+                    }
                 }
             }
         });
+        rhs.push(b);
         if at == usize::MAX {
             at = idx.len();
             idx.push(r32);
@@ -116,37 +127,15 @@ pub fn assemble<const D: usize>(
     // a little larger than re, the diagonal comes on top)
     let capacity = stencil.neighbors.indices.len() / n.max(1) * m + m;
     let (mut col_idx, mut values) = (Vec::with_capacity(capacity), Vec::with_capacity(capacity));
+    let mut rhs = Vec::with_capacity(m);
     // sequential even when `stencil.parallel` is set: rows in parallel chunks (then concatenated)
     // measured slower on two cores, at 6.7k and at 27k unknowns
     for r in 0..m {
-        row(r, &mut col_idx, &mut values);
+        row(r, &mut col_idx, &mut values, &mut rhs);
         row_ptr.push(col_idx.len());
     }
     let matrix = SymmetricCsr::from_sorted_rows(m, row_ptr, col_idx, values);
-    let rhs = particle_of.iter().map(|&i| source[i as usize]).collect();
     PressureEquation { row_of, particle_of, matrix, rhs }
-}
-
-/// Adds the given pressures (Dirichlet neighbours, e.g. inflow particles) to the right-hand side:
-/// in row `i` a neighbour `j` of given pressure `p_j` contributes `c w_ij p_j` (the diagonal
-/// already holds `c w_ij`, from `c Σ_j w_ij (p_i − p_j)` of eq. 6). Free-surface neighbours
-/// (p = 0) add nothing.
-pub fn add_given_pressure<const D: usize>(
-    stencil: &Stencil<'_, D>,
-    kernel: &KernelConstants,
-    pressure: &[f64],
-    given: &[bool],
-    particle_of: &[u32],
-    rhs: &mut [f64],
-) {
-    let c = kernel.laplacian_coefficient(D);
-    for (r, &i) in particle_of.iter().enumerate() {
-        stencil.for_neighbors(i as usize, kernel.re, |j, _, w| {
-            if given[j] && pressure[j] != 0.0 && stencil.kinds[j].has_pressure() {
-                rhs[r] += c * w * pressure[j];
-            }
-        });
-    }
 }
 
 /// Sorts a short row by column index (insertion sort: rows are short and nearly sorted).
@@ -195,7 +184,7 @@ mod tests {
         let given: Vec<bool> = (0..p.len()).map(|i| i % 5 == 0).collect();
         let source: Vec<f64> = (0..p.len()).map(|i| i as f64).collect();
         let shift = 3.0;
-        let eq = assemble(&stencil, &kernel, &given, &source, shift);
+        let eq = assemble(&stencil, &kernel, &given, None, &source, shift);
         let c = kernel.laplacian_coefficient(2);
         let m = eq.unknowns();
         let mut dense = vec![vec![0.0; m]; m];
@@ -239,7 +228,7 @@ mod tests {
         let source = vec![1.0; p.len()];
         let build = |parallel| {
             let stencil = Stencil { positions: &p.position, kinds: &p.kind, domain: &scene.domain, neighbors: &list, parallel };
-            assemble(&stencil, &kernel, &given, &source, 0.0)
+            assemble(&stencil, &kernel, &given, None, &source, 0.0)
         };
         let (a, b) = (build(false), build(true));
         assert_eq!(a.matrix, b.matrix);
@@ -271,6 +260,6 @@ pub mod examples {
         let surface: Vec<bool> = n.iter().zip(&p.kind).map(|(&ni, k)| k.has_pressure() && ni < 0.97 * kernel_n.n0).collect();
         let dt = 1e-3;
         let source: Vec<f64> = p.position.iter().map(|x| 1000.0 / (dt * dt) * 1e-3 * (0.3 - x[D - 1])).collect();
-        assemble(&stencil, &kernel_l, &surface, &source, 1000.0 * compressibility / (dt * dt))
+        assemble(&stencil, &kernel_l, &surface, None, &source, 1000.0 * compressibility / (dt * dt))
     }
 }
