@@ -250,14 +250,59 @@ def test_seepage_at_its_steepest_gradient_holds_60_s():
     assert spread <= 0.10
 
 
+def _periodic_tank(**options):
+    """The tank of docs/stability/tank_instability.md: 0.2 m of water at rest, periodic along x
+    (no side walls), l0 = 0.01 m — uniform along x, so at rest to rounding at the start."""
+    scene = mf.Scene(spacing=0.01, dim=2)
+    scene.set_periodic(0, 0.0, 0.4)
+    scene.add_tank(mf.Box((0, 0), (0.4, 0.4)))
+    scene.add_water(mf.Box((0, 0), (0.4, 0.2)))
+    return mf.Simulation(scene, dt=1e-3, **options)
+
+
+@pytest.mark.parametrize("model", ["laplacian", "constraint"])
+def test_periodic_tank_settles_with_the_constraint_pressure_and_not_with_the_laplacian(model):
+    from mpsflow.stability import mechanical_energy
+
+    sim = _periodic_tank(pressure_model=model)
+    n = int(sim.fluid.sum())
+    speed, energy = {}, {}
+    for t in (0.5, 2.0):
+        sim.step(round((t - sim.time) / sim.dt))
+        v = sim.velocities[sim.fluid]
+        speed[t] = np.sqrt((v**2).sum(axis=1).mean()) / np.sqrt(G * 0.2)
+        energy[t] = mechanical_energy(sim) / n
+    gain = energy[2.0] - energy[0.5]
+    print(f"{model}: RMS speed {speed[0.5]:.2e} → {speed[2.0]:.2e} √(gH), energy gain {gain:+.2e} J/kg per particle")
+    if model == "laplacian":
+        # the instability of the tank_instability doc, kept here so that a fix shows: eqs. (5)
+        # and (12) do net work on the water (measured +1.3e-2 J/kg per particle, the speed grows
+        # ×330, from 1.6e-4 to 5.3e-2 √(gH))
+        assert speed[2.0] >= 10 * speed[0.5]
+        assert gain > 1e-3
+    else:
+        # the constraint's force does no net work: the energy falls (measured −8e-4 J/kg per
+        # particle; a gain of a tenth of the Laplacian pair's would fail) and the motion of the
+        # first settling decays (measured 1.3e-2 → 5.4e-3 √(gH), ×0.41; a growing mode fails)
+        assert gain <= 1e-3
+        assert speed[2.0] <= 0.7 * speed[0.5]
+        assert sim.fluid.sum() == n
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); "
-                   "in the last recording its bottom pressure (mean over the last 2 s) was −1.2 % and its kinetic "
-                   "energy fell over the last 5 s, but earlier ones missed those too: see docs/stability/tank_instability.md")
-def test_tank_at_rest_for_10_s_meets_the_quiet_targets():
+@pytest.mark.parametrize("options", [
+    pytest.param({}, id="laplacian", marks=pytest.mark.xfail(strict=True, reason=(
+        "known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); in the last "
+        "recording its bottom pressure (mean over the last 2 s) was −1.2 % and its kinetic energy fell over "
+        "the last 5 s, but earlier ones missed those too: see docs/stability/tank_instability.md"))),
+    pytest.param({"pressure_model": "constraint"}, id="constraint", marks=pytest.mark.xfail(strict=True, reason=(
+        "known: the constraint pressure settles (0.0051 √(gH) RMS after 10 s, kinetic energy falling) but "
+        "not to 1e-3, and its bottom row reads 5.7 % under hydrostatic: see docs/validation.md"))),
+])
+def test_tank_at_rest_for_10_s_meets_the_quiet_targets(options):
     from mpsflow.stability import tank_at_rest
 
-    r = tank_at_rest({}, quick=False)
+    r = tank_at_rest(options, quick=False)
     print(r)
     assert r["tank: particles lost"] == 0
     # the issue's targets: RMS speed ≤ 1e-3 √(gH), bottom pressure within 2 %, kinetic energy not

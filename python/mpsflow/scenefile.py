@@ -129,6 +129,7 @@ OPTIONS: dict[str, Any] = {
     "relaxation": float, "compressibility": float,
     "source_term": ("number_density", "mixed"), "mixed_source_weight": float,
     "clip_negative_pressure": bool, "gradient": ("own", "min"), "gradient_correction": bool,
+    "pressure_model": ("laplacian", "constraint"), "laplacian_blend": float,
     "collision": bool, "shifting": float, "collision_distance": float, "wall_collision_distance": float, "restitution": float,
     "preconditioner": ("mic0", "ic0", "jacobi"), "mic_omega": float,
     "cg_tolerance": float, "cg_max_iterations": int, "cg_kernel": ("fused", "faer"),

@@ -44,6 +44,18 @@ class Simulation:
         ``gradient_correction`` (bool, default False): the corrective matrix of Khayyer & Gotoh
         (2011) in the pressure gradient, exact for linear pressure on any arrangement (see the
         README's stability table for what it changes)
+        ``pressure_model`` ("laplacian" | "constraint"): "laplacian" (default) is the paper's
+        pair, the pressure equation (12) and the gradient model (5); "constraint" takes the
+        pressure as the multiplier of each particle's number-density constraint n = n0 — the
+        force is that constraint's exact gradient, so the pressure does no net work on motion
+        that keeps the number densities, and the pressure equation is the projection that goes
+        with it (a wider stencil: ~1.6× the step time in 2-D). A tank at rest then settles
+        instead of leaving its lattice (docs/stability/tank_instability.md). ``gradient``,
+        ``gradient_correction`` and ``porous_pressure`` do not apply to it (porous zones enter in
+        divergence form)
+        ``laplacian_blend`` (fraction in (0, 1], default 0.3, only with "constraint"): the share
+        of eq. (12)'s Laplacian in its pressure equation, which gives stiffness to an odd–even
+        pressure pattern that exerts no force on a lattice
         ``collision``, ``collision_distance`` [spacings], ``restitution``,
         ``wall_collision_distance`` [spacings] between water and wall particles (default 0.5 in
         2-D, 0.8 in 3-D, where a 3-D wall's particles leave square holes that 0.5 l0 lets water

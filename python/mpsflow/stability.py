@@ -36,13 +36,15 @@ SCHEMES: dict[str, dict[str, Any]] = {
     "standard (default)": {},
     "standard + mixed source": {"source_term": "mixed"},
     "standard + gradient correction": {"gradient_correction": True},
+    "standard + constraint pressure": {"pressure_model": "constraint"},
     "standard - collision": {"collision": False},
     "standard - shifting": {"shifting": 0.0},
 }
 """The named schemes: the paper's formulation, MPS-Basic, the default (MPS-Basic + particle
 shifting), and the default with one stabilisation changed: the mixed PPE source of Tanaka &
-Masunaga (2010), the gradient correction of Khayyer & Gotoh (2011), no collision model, no
-particle shifting."""
+Masunaga (2010), the gradient correction of Khayyer & Gotoh (2011), the number-density
+constraint's pressure (``pressure_model="constraint"``), no collision model, no particle
+shifting."""
 
 
 def tank_at_rest(options: dict, quick: bool) -> dict[str, float]:

@@ -15,19 +15,29 @@ pub struct KernelConstants {
     pub n0: f64,
     /// λ of eq. (8): Σ r² w / Σ w over the full lattice [m²].
     pub lambda: f64,
+    /// `Σ_j |w'(r_j)| r_j = Σ_j r_e/r_j` over the full lattice (≈ d n0): the scale of the
+    /// number-density constraint's gradient ([`crate::pressure::constraint`]).
+    pub constraint_sum: f64,
+}
+
+/// Derivative of the weight function (7): `w'(r) = −r_e/r²` for `0 < r ≤ r_e`, else 0.
+#[inline]
+pub fn weight_derivative(r: f64, re: f64) -> f64 {
+    if r > 0.0 && r <= re { -re / (r * r) } else { 0.0 }
 }
 
 impl KernelConstants {
     /// n0 and λ at an interior particle of a full lattice in `dim` dimensions.
     pub fn from_lattice(dim: usize, l0: f64, re: f64) -> Self {
         let m = (re / l0).ceil() as i64 + 1;
-        let (mut n0, mut sum_r2w) = (0.0, 0.0);
+        let (mut n0, mut sum_r2w, mut constraint_sum) = (0.0, 0.0, 0.0);
         let mut offset = vec![-m; dim];
         loop {
             let r2: f64 = offset.iter().map(|&k| (k as f64 * l0).powi(2)).sum();
             let w = weight(r2.sqrt(), re);
             n0 += w;
             sum_r2w += r2 * w;
+            constraint_sum += -weight_derivative(r2.sqrt(), re) * r2.sqrt();
             // odometer over [-m, m]^dim
             let mut axis = 0;
             while axis < dim {
@@ -42,7 +52,7 @@ impl KernelConstants {
                 break;
             }
         }
-        KernelConstants { re, n0, lambda: sum_r2w / n0 }
+        KernelConstants { re, n0, lambda: sum_r2w / n0, constraint_sum }
     }
 
     /// Coefficient `2d/(n0 λ)` of the Laplacian model, eq. (6).

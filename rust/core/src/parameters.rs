@@ -6,7 +6,7 @@ use crate::effects::porous::Resistance;
 use crate::error::{MpsError, Result};
 use crate::health::HealthLimits;
 use crate::operators::GradientReference;
-use crate::pressure::{PorousPressure, SourceTerm};
+use crate::pressure::{PorousPressure, PressureModel, SourceTerm};
 use crate::pressure::solver::{Preconditioner, SolverOptions};
 use nalgebra::SVector;
 
@@ -49,6 +49,9 @@ pub struct Parameters<const D: usize> {
     /// Correct the pressure gradient with the matrix of Khayyer & Gotoh (2011) so that it is exact
     /// for linear pressure fields on any arrangement ([`crate::operators::Stencil::gradient_correction`]).
     pub gradient_correction: bool,
+    /// The pressure equation and force: eqs. (12) and (5) (paper), or the number-density
+    /// constraint's projection and gradient ([`crate::pressure::constraint`]).
+    pub pressure_model: PressureModel,
     pub collision: Option<Collision>,
     /// Integration of the porous resistance (paper: explicit).
     pub resistance: Resistance,
@@ -116,6 +119,7 @@ impl<const D: usize> Parameters<D> {
             clip_negative_pressure: true,
             gradient: GradientReference::NeighborMinimum,
             gradient_correction: false,
+            pressure_model: PressureModel::Laplacian,
             collision: Some(Collision::default()),
             resistance: Resistance::SemiImplicit,
             porosity_smoothing: true,
@@ -187,6 +191,22 @@ impl<const D: usize> Parameters<D> {
         if let SourceTerm::Mixed { weight } = self.source_term {
             if !(weight.is_finite() && (0.0..=1.0).contains(&weight)) {
                 return Err(MpsError::invalid("mixed_source_weight", weight, "a value in [0, 1]"));
+            }
+        }
+        if let PressureModel::Constraint { laplacian_blend } = self.pressure_model {
+            if !(laplacian_blend > 0.0 && laplacian_blend <= 1.0) {
+                return Err(MpsError::invalid(
+                    "laplacian_blend",
+                    laplacian_blend,
+                    "a fraction in (0, 1] (0 would leave the constraint's odd-even pressure mode without stiffness)",
+                ));
+            }
+            if self.gradient_correction {
+                return Err(MpsError::invalid(
+                    "gradient_correction",
+                    "True",
+                    "False with pressure_model='constraint' (its force is the constraint's gradient, which a correction would no longer be)",
+                ));
             }
         }
         if let Some(c) = self.collision {

@@ -16,7 +16,7 @@ use crate::operators::Stencil;
 use crate::parameters::Parameters;
 use crate::particles::{Kind, Particles};
 use crate::pressure::solver::{SolveStats, Workspace, solve_with};
-use crate::pressure::{self, NO_ROW, PorousPressure, SourceTerm};
+use crate::pressure::{self, NO_ROW, PorousPressure, PressureModel, SourceTerm};
 use crate::scene::Scene;
 use nalgebra::{SMatrix, SVector};
 use std::time::{Duration, Instant};
@@ -97,6 +97,11 @@ pub struct Simulation<const D: usize> {
     correction: Vec<SMatrix<f64, D, D>>,
     /// h/Δt per particle, the pressure equation's coefficient with `PorousPressure::HarmonicMean`.
     coefficient: Vec<f64>,
+    /// The number-density constraint's Jacobian, with `constraint_pressure`.
+    constraint: crate::pressure::constraint::Constraint<D>,
+    /// Eq. (12)'s part of the constraint model's pressure equation, and its source.
+    blended_equation: pressure::PressureEquation,
+    blended_source: Vec<f64>,
     /// The last step's pressure equation and its unknowns, kept for their storage.
     equation: pressure::PressureEquation,
     unknowns: Vec<f64>,
@@ -189,6 +194,9 @@ impl<const D: usize> Simulation<D> {
             divergence: vec![0.0; n],
             correction: Vec::new(),
             coefficient: Vec::new(),
+            constraint: Default::default(),
+            blended_equation: Default::default(),
+            blended_source: Vec::new(),
             equation: pressure::PressureEquation::default(),
             unknowns: Vec::new(),
             saved_position: Vec::with_capacity(n),
@@ -568,7 +576,36 @@ impl<const D: usize> Simulation<D> {
                 self.coefficient.extend(self.correction_step.iter().map(|h| h / dt));
             }
             let coefficient = harmonic.then_some(&self.coefficient[..]);
-            pressure::assemble_into(&mut equation, &stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.source, shift, coefficient);
+            if let PressureModel::Constraint { laplacian_blend } = self.params.pressure_model {
+                self.constraint.build(&stencil, &self.kernel_density);
+                if let SourceTerm::Mixed { .. } = self.params.source_term {
+                    // the rate of n_k in place of the divergence model
+                    self.constraint.number_density_rate(&self.particles.velocity, &mut self.divergence);
+                }
+                for i in 0..self.source.len() {
+                    let deviation = self.number_density[i] - n0;
+                    self.source[i] = match self.params.source_term {
+                        SourceTerm::NumberDensity => self.params.relaxation * density_term * deviation,
+                        SourceTerm::Mixed { weight } => rho / dt * self.divergence[i] + weight * density_term * deviation,
+                    };
+                }
+                let coefficient = self.effects.porous.then(|| {
+                    self.coefficient.clear();
+                    self.coefficient.extend(self.correction_step.iter().map(|h| h / dt));
+                    &self.coefficient[..]
+                });
+                // the blended part: eq. (12) in divergence form, scaled to the constraint's S/d
+                let sd = self.kernel_density.constraint_sum / D as f64;
+                let mut laplacian = std::mem::take(&mut self.blended_equation);
+                self.blended_source.clear();
+                self.blended_source.extend(self.source.iter().map(|b| b / sd));
+                pressure::assemble_into(&mut laplacian, &stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.blended_source, shift, coefficient);
+                let blend = (&laplacian, laplacian_blend);
+                self.constraint.assemble_into(&mut equation, &stencil, &self.given, given_pressure, &self.source, shift * sd, coefficient, blend);
+                self.blended_equation = laplacian;
+            } else {
+                pressure::assemble_into(&mut equation, &stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.source, shift, coefficient);
+            }
         }
         self.times.assembly += t.elapsed();
 
@@ -604,14 +641,21 @@ impl<const D: usize> Simulation<D> {
         self.equation = equation; // its storage serves the next step's assembly
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-            let correction = if self.params.gradient_correction {
+            let constraint = matches!(self.params.pressure_model, PressureModel::Constraint { .. });
+            let correction = if constraint {
+                None
+            } else if self.params.gradient_correction {
                 self.correction.resize(self.particles.len(), SMatrix::zeros());
                 stencil.gradient_correction(&self.kernel_density, &mut self.correction);
                 Some(&self.correction[..])
             } else {
                 None
             };
-            stencil.gradient(&self.kernel_density, &self.particles.pressure, self.params.gradient, correction, &mut self.work);
+            if constraint {
+                self.constraint.pressure_gradient(&self.particles.pressure, &mut self.work);
+            } else {
+                stencil.gradient(&self.kernel_density, &self.particles.pressure, self.params.gradient, correction, &mut self.work);
+            }
         }
         let p = &mut self.particles;
         for i in 0..p.len() {

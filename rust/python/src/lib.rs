@@ -4,7 +4,7 @@ use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
-use mpsflow_core::pressure::{PorousPressure, SourceTerm};
+use mpsflow_core::pressure::{PorousPressure, PressureModel, SourceTerm};
 use mpsflow_core::pressure::solver::{CgKernel, Preconditioner, SolveStats};
 use mpsflow_core::simulation::State;
 use mpsflow_core::scene::SceneBuilder;
@@ -66,7 +66,7 @@ fn to_array2<'py, const D: usize>(py: Python<'py>, v: &[SVector<f64, D>]) -> Bou
 const OPTIONS: &[&str] = &[
     "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
     "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
-    "gradient", "gradient_correction", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
+    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
     "cg_kernel", "resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity", "speed_limit", "max_courant", "neighbor_skin", "courant", "threads", "parallel_threshold",
 ];
 
@@ -126,6 +126,17 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         Some(other) => return Err(invalid("gradient", other, "'own' (paper) or 'min' (Koshizuka & Oka 1996)")),
     }
     set!("gradient_correction", bool, p.gradient_correction);
+    let mut laplacian_blend = 0.3;
+    set!("laplacian_blend", f64, laplacian_blend);
+    match text("pressure_model")?.as_deref() {
+        None | Some("laplacian") => {
+            if let Some(v) = get("laplacian_blend") {
+                return Err(invalid("laplacian_blend", v.to_string(), "only with pressure_model='constraint' (the Laplacian model has no blend)"));
+            }
+        }
+        Some("constraint") => p.pressure_model = PressureModel::Constraint { laplacian_blend },
+        Some(other) => return Err(invalid("pressure_model", other, "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)")),
+    }
     let mut collision = p.collision.is_some();
     set!("collision", bool, collision);
     let mut c = p.collision.unwrap_or_default();
@@ -201,6 +212,13 @@ fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> P
     d.set_item("clip_negative_pressure", p.clip_negative_pressure)?;
     d.set_item("gradient", if p.gradient == GradientReference::Own { "own" } else { "min" })?;
     d.set_item("gradient_correction", p.gradient_correction)?;
+    match p.pressure_model {
+        PressureModel::Laplacian => d.set_item("pressure_model", "laplacian")?,
+        PressureModel::Constraint { laplacian_blend } => {
+            d.set_item("pressure_model", "constraint")?;
+            d.set_item("laplacian_blend", laplacian_blend)?;
+        }
+    }
     d.set_item("collision", p.collision.is_some())?;
     if let Some(c) = p.collision {
         d.set_item("collision_distance", c.distance_ratio)?;

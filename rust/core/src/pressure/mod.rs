@@ -10,6 +10,7 @@
 //! (Dirichlet condition). `α` is the optional compressibility; it also keeps a closed domain
 //! (no Dirichlet particle) nonsingular.
 
+pub mod constraint;
 pub mod ic0;
 pub mod matrix;
 pub mod solver;
@@ -92,21 +93,7 @@ pub fn assemble_into<const D: usize>(
     let (mut row_ptr, mut col_idx, mut values) = std::mem::take(&mut equation.matrix).into_parts();
     let (mut row_of, mut particle_of, mut rhs) =
         (std::mem::take(&mut equation.row_of), std::mem::take(&mut equation.particle_of), std::mem::take(&mut equation.rhs));
-    row_of.clear();
-    row_of.resize(n, NO_ROW);
-    particle_of.clear();
-    let mut number = |i: usize| {
-        if stencil.kinds[i].has_pressure() && !given[i] {
-            row_of[i] = particle_of.len() as u32;
-            particle_of.push(i as u32);
-        }
-    };
-    let order = stencil.neighbors.cell_order();
-    if order.len() == n {
-        order.iter().for_each(|&i| number(i as usize));
-    } else {
-        (0..n).for_each(number);
-    }
+    number_unknowns(stencil, given, &mut row_of, &mut particle_of);
     let c = kernel.laplacian_coefficient(D);
     let (row_of, particle_of) = (row_of, particle_of);
     // appends row r: the off-diagonal entries of the neighbours with an unknown, the diagonal
@@ -175,6 +162,27 @@ pub fn assemble_into<const D: usize>(
     *equation = PressureEquation { row_of, particle_of, matrix, rhs };
 }
 
+/// Numbers the unknowns (particles that carry pressure, not given) in the neighbour list's cell
+/// order: `row_of[i]` is particle `i`'s row or [`NO_ROW`], `particle_of[r]` row `r`'s particle.
+pub(crate) fn number_unknowns<const D: usize>(stencil: &Stencil<'_, D>, given: &[bool], row_of: &mut Vec<u32>, particle_of: &mut Vec<u32>) {
+    let n = stencil.positions.len();
+    row_of.clear();
+    row_of.resize(n, NO_ROW);
+    particle_of.clear();
+    let mut number = |i: usize| {
+        if stencil.kinds[i].has_pressure() && !given[i] {
+            row_of[i] = particle_of.len() as u32;
+            particle_of.push(i as u32);
+        }
+    };
+    let order = stencil.neighbors.cell_order();
+    if order.len() == n {
+        order.iter().for_each(|&i| number(i as usize));
+    } else {
+        (0..n).for_each(number);
+    }
+}
+
 /// Sorts a short row by column index (insertion sort: rows are short and nearly sorted).
 fn sort_row(idx: &mut [u32], val: &mut [f64]) {
     for k in 1..idx.len() {
@@ -199,6 +207,19 @@ pub enum PorousPressure {
     /// Divergence form `∇·((h/Δt) ∇p) = b`, harmonic mean of `h/Δt` per pair
     /// ([`assemble_into`]): flux-continuous across a porosity jump.
     HarmonicMean,
+}
+
+/// Which pair of pressure equation and pressure force a step uses.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PressureModel {
+    /// The paper's: the Laplacian model's pressure equation (12) and the gradient model (5).
+    Laplacian,
+    /// The pressure as the multiplier of the number-density constraint ([`constraint`]): the
+    /// force is the constraint's gradient, the pressure equation its projection. `laplacian_blend`
+    /// ∈ (0, 1] of the pressure equation is eq. (12)'s (times `S/d`): the constraint's own matrix
+    /// leaves an odd–even pressure mode without stiffness on a lattice (it exerts no force), and
+    /// incomplete Cholesky breaks down on it.
+    Constraint { laplacian_blend: f64 },
 }
 
 /// Source term of the pressure equation.
