@@ -87,31 +87,64 @@ def test_wall_impact_keeps_its_water_and_never_gains_energy(wall_impact):
     assert E[-1] < 0.9 * e0, "the impact and the overturning wave dissipate"
 
 
-def test_wall_pressure_history_against_buchner(wall_impact):
-    sim, _, _, T, P, _, _ = wall_impact
+def _wall_pressure_ensemble(options: dict, realisations: int = 8):
+    """The wall impact at l0 = H/15 run ``realisations`` times, each with Δt changed by k·1e-6 of
+    itself (k = 0, 1, …): the run-up at this resolution is chaotic, a rounding-level change moves a
+    single run's plateau by ±10 % (8 runs: −9 … −31 % with eqs. 5 + 12), so the checks read the
+    mean pressure history. Returns T and the mean P."""
+    histories = []
+    for k in range(realisations):
+        base = mf.cases.wall_impact(spacing=0.02, height=0.3).dt
+        sim = mf.cases.wall_impact(spacing=0.02, height=0.3, dt=base * (1 + k * 1e-6), **options)
+        H, probe = sim.info["H"], sim.info["probe"]
+        T, P = [], []
+        while sim.time * np.sqrt(G / H) < 7.0:
+            sim.step(2)
+            T.append(sim.time * np.sqrt(G / H))
+            P.append(sim.pressure[probe].mean() / (1000.0 * G * H))
+        histories.append((np.array(T), np.array(P)))
+    n = min(len(T) for T, _ in histories)
+    return histories[0][0][:n], np.mean([P[:n] for _, P in histories], axis=0)
+
+
+@pytest.mark.parametrize("model", [
+    pytest.param("laplacian", marks=pytest.mark.xfail(strict=True, reason=(
+        "known: with eqs. (5) + (12) the wall's run-up pressure is ~22 % under the experiment "
+        "(8 realisations: −21 %, 16: −24 %); the constraint pressure reads it within 3 %"))),
+    "constraint",
+])
+def test_wall_pressure_history_against_buchner(model):
+    T, P = _wall_pressure_ensemble({"pressure_model": model})
     data = _buchner()
     dT = T[1] - T[0]
     smooth = np.convolve(P, np.ones(max(1, round(0.1 / dT))) / max(1, round(0.1 / dT)), mode="same")  # 0.1 T window
     arrival, arrival_exp = T[smooth > 0.2].min(), data[data[:, 1] > 0.2, 0].min()
-    late = (T >= 5.0) & (T <= 6.5)
-    peak, peak_exp = T[late][np.argmax(smooth[late])], data[(data[:, 0] >= 5.0) & (data[:, 0] <= 6.5)][:, 0][np.argmax(data[(data[:, 0] >= 5.0) & (data[:, 0] <= 6.5), 1])]
     plateau = P[(T >= 3.0) & (T <= 5.0)].mean()
     plateau_exp = data[(data[:, 0] >= 3.0) & (data[:, 0] <= 5.0), 1].mean()
-    print(f"wall pressure: arrival T {arrival:.2f} (exp {arrival_exp:.2f}), second peak T {peak:.2f} (exp {peak_exp:.2f}), "
-          f"plateau P {plateau:.3f} (exp {plateau_exp:.3f})")
+
+    def second_rise(t, p, run_up):
+        """Centroid in T of the pressure above the run-up plateau over T = 5–6.5 (the overturning
+        wave's return): its timing, less chaotic than the argmax of one noisy peak."""
+        m = (t >= 5.0) & (t <= 6.5)
+        excess = np.clip(p[m] - run_up, 0.0, None)
+        return (t[m] * excess).sum() / excess.sum()
+
+    t_exp = np.linspace(2.0, 7.0, 2001)
+    rise, rise_exp = second_rise(T, P, plateau), second_rise(t_exp, np.interp(t_exp, data[:, 0], data[:, 1]), plateau_exp)
+    print(f"{model}: wall pressure (mean of 8 runs): arrival T {arrival:.2f} (exp {arrival_exp:.2f}), second rise T "
+          f"{rise:.2f} (exp {rise_exp:.2f}), plateau P {plateau:.3f} (exp {plateau_exp:.3f}, {plateau / plateau_exp - 1:+.3f})")
     # shape and timing (the issue's check): the surge reaches the probe within 0.3 of the
     # experiment's T (0.05 s; the probe is two wall particles, H = 15 l0, and the first water to
-    # arrive is a layer one or two particles thick), the overturning wave's return brings the
-    # second peak within 0.3, and the pressure while the water runs up the wall (T = 3–5) is the
-    # experiment's within 20 % (MPS wall pressure noise averaged over ~150 samples). Measured −9 %;
-    # but the run-up at 15 particles per H is chaotic: rounding-level changes of the same run
-    # (CG to 1e-9, faer's CG loop, a neighbour list rebuilt at another radius) gave −14 … −23 %,
-    # and at l0 = H/30 four such runs gave −16, −16, −17, −22 %: the model's run-up pressure is
-    # ~16 % low, the −9 % here is a fortunate realisation, and a change that only moves rounding
-    # can fail this check
+    # arrive is a layer one or two particles thick; every single run measured +0.20 … +0.24), the
+    # overturning wave's return comes within 0.3 (its centroid: single runs −0.25 … +0.01, the
+    # mean history −0.12 laplacian, −0.08 constraint; the argmax of the peak scattered −0.8 … +0.6
+    # from run to run), and the pressure while the water runs up the wall (T = 3–5) is the
+    # experiment's within 10 % — the mean of 8 runs scatters by ~3 % (their spread over √8), so
+    # 10 % separates a model that reads the run-up right (constraint: −1 … +3 %) from one that
+    # reads it 20 % low (laplacian: −21 %)
     assert abs(arrival - arrival_exp) <= 0.3
-    assert abs(peak - peak_exp) <= 0.3
-    assert abs(plateau / plateau_exp - 1) <= 0.20
+    assert abs(rise - rise_exp) <= 0.3
+    assert abs(plateau / plateau_exp - 1) <= 0.10
 
 
 SAND = mf.Medium.from_grain(d50=0.5e-3, porosity=0.4, law="ergun")  # stiff: fine sand
@@ -281,9 +314,9 @@ def test_periodic_tank_settles_with_the_constraint_pressure_and_not_with_the_lap
         assert speed[2.0] >= 10 * speed[0.5]
         assert gain > 1e-3
     else:
-        # the constraint's force does no net work: the energy falls (measured −8e-4 J/kg per
+        # the constraint's force does no net work: the energy falls (measured −7.9e-4 J/kg per
         # particle; a gain of a tenth of the Laplacian pair's would fail) and the motion of the
-        # first settling decays (measured 1.3e-2 → 5.4e-3 √(gH), ×0.41; a growing mode fails)
+        # first settling decays (measured 1.5e-2 → 6.1e-3 √(gH), ×0.41; a growing mode fails)
         assert gain <= 1e-3
         assert speed[2.0] <= 0.7 * speed[0.5]
         assert sim.fluid.sum() == n
@@ -296,8 +329,8 @@ def test_periodic_tank_settles_with_the_constraint_pressure_and_not_with_the_lap
         "recording its bottom pressure (mean over the last 2 s) was −1.2 % and its kinetic energy fell over "
         "the last 5 s, but earlier ones missed those too: see docs/stability/tank_instability.md"))),
     pytest.param({"pressure_model": "constraint"}, id="constraint", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: the constraint pressure settles (0.0051 √(gH) RMS after 10 s, kinetic energy falling) but "
-        "not to 1e-3, and its bottom row reads 5.7 % under hydrostatic: see docs/validation.md"))),
+        "known: the constraint pressure settles to 0.0047 √(gH) RMS after 10 s, not to 1e-3; its bottom "
+        "pressure (+0.0 %) and kinetic-energy slope (+1.8e-6) vary from run to run: see docs/validation.md"))),
 ])
 def test_tank_at_rest_for_10_s_meets_the_quiet_targets(options):
     from mpsflow.stability import tank_at_rest

@@ -49,10 +49,12 @@ class Simulation:
         pressure as the multiplier of each particle's number-density constraint n = n0 — the
         force is that constraint's exact gradient, so the pressure does no net work on motion
         that keeps the number densities, and the pressure equation is the projection that goes
-        with it (a wider stencil: ~1.6× the step time in 2-D). A tank at rest then settles
-        instead of leaving its lattice (docs/stability/tank_instability.md). ``gradient``,
-        ``gradient_correction`` and ``porous_pressure`` do not apply to it (porous zones enter in
-        divergence form)
+        with it (a wider stencil: ~1.6× the step time in 2-D; its preconditioner is IC(0), on
+        which MIC(0) breaks down). A tank at rest then settles instead of leaving its lattice
+        (docs/stability/tank_instability.md), and the wall's run-up pressure in a dam break
+        matches the experiment (mean of 8 runs: +0.4 %, against −21 % with "laplacian").
+        ``gradient``, ``gradient_correction`` and ``porous_pressure`` do not apply to it (porous
+        zones enter in divergence form)
         ``laplacian_blend`` (fraction in (0, 1], default 0.3, only with "constraint"): the share
         of eq. (12)'s Laplacian in its pressure equation, which gives stiffness to an odd–even
         pressure pattern that exerts no force on a lattice

@@ -153,6 +153,15 @@ impl<const D: usize> Parameters<D> {
         }
     }
 
+    /// Switches to the number-density constraint's pressure ([`PressureModel::Constraint`]) with
+    /// its preconditioner, IC(0): its matrix is not an M-matrix (positive off-diagonal entries),
+    /// and MIC(0), which keeps the row sums, breaks down on it (in 3-D in the first 20 steps of a
+    /// dam break); IC(0) took 20.4 CG iterations per step where MIC(0) took 18.8 in 2-D.
+    pub fn use_constraint_pressure(&mut self, laplacian_blend: f64) {
+        self.pressure_model = PressureModel::Constraint { laplacian_blend };
+        self.solver.preconditioner = Preconditioner::IncompleteCholesky;
+    }
+
     /// Checks every parameter; the error names it, its value and what is allowed.
     pub fn validate(&self) -> Result<()> {
         let positive = |name: &str, v: f64| {

@@ -4,7 +4,7 @@ use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
-use mpsflow_core::pressure::{PorousPressure, PressureModel, SourceTerm};
+use mpsflow_core::pressure::{DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
 use mpsflow_core::pressure::solver::{CgKernel, Preconditioner, SolveStats};
 use mpsflow_core::simulation::State;
 use mpsflow_core::scene::SceneBuilder;
@@ -126,16 +126,20 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         Some(other) => return Err(invalid("gradient", other, "'own' (paper) or 'min' (Koshizuka & Oka 1996)")),
     }
     set!("gradient_correction", bool, p.gradient_correction);
-    let mut laplacian_blend = 0.3;
-    set!("laplacian_blend", f64, laplacian_blend);
     match text("pressure_model")?.as_deref() {
-        None | Some("laplacian") => {
-            if let Some(v) = get("laplacian_blend") {
+        None => {}
+        Some("laplacian") => p.pressure_model = PressureModel::Laplacian,
+        Some("constraint") => p.use_constraint_pressure(DEFAULT_LAPLACIAN_BLEND),
+        Some(other) => return Err(invalid("pressure_model", other, "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)")),
+    }
+    if let Some(v) = get("laplacian_blend") {
+        let blend = v.extract::<f64>().map_err(|_| invalid("laplacian_blend", v.to_string(), "a value of type f64"))?;
+        match &mut p.pressure_model {
+            PressureModel::Constraint { laplacian_blend } => *laplacian_blend = blend,
+            PressureModel::Laplacian => {
                 return Err(invalid("laplacian_blend", v.to_string(), "only with pressure_model='constraint' (the Laplacian model has no blend)"));
             }
         }
-        Some("constraint") => p.pressure_model = PressureModel::Constraint { laplacian_blend },
-        Some(other) => return Err(invalid("pressure_model", other, "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)")),
     }
     let mut collision = p.collision.is_some();
     set!("collision", bool, collision);

@@ -209,6 +209,11 @@ pub enum PorousPressure {
     HarmonicMean,
 }
 
+/// The share of eq. (12) in the constraint model's pressure equation unless one is chosen:
+/// 0.1 let MIC(0) break down in a tank at rest (0.21 s), 0.3 runs every case of the stability
+/// suite, 0.5 leaves the tank a little louder (docs/stability/tank_instability.md).
+pub const DEFAULT_LAPLACIAN_BLEND: f64 = 0.3;
+
 /// Which pair of pressure equation and pressure force a step uses.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PressureModel {
