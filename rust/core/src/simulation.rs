@@ -97,7 +97,7 @@ pub struct Simulation<const D: usize> {
     correction: Vec<SMatrix<f64, D, D>>,
     /// h/Δt per particle, the pressure equation's coefficient with `PorousPressure::HarmonicMean`.
     coefficient: Vec<f64>,
-    /// The number-density constraint's Jacobian, with `constraint_pressure`.
+    /// The number-density constraint's Jacobian, with `PressureModel::Constraint`.
     constraint: crate::pressure::constraint::Constraint<D>,
     /// Eq. (12)'s part of the constraint model's pressure equation, and its source.
     blended_equation: pressure::PressureEquation,
