@@ -262,7 +262,7 @@ def test_medium_from_grain(d50, porosity, law, gamma, nu, g, alpha, beta, name):
 OPTIONS = [
     "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
     "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
-    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance",
+    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "constraint_weight", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance",
     "cg_max_iterations", "cg_kernel", "resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity", "speed_limit", "max_courant",
     "neighbor_skin", "courant", "threads", "parallel_threshold",
 ]

@@ -322,15 +322,37 @@ def test_periodic_tank_settles_with_the_constraint_pressure_and_not_with_the_lap
         assert sim.fluid.sum() == n
 
 
+QUIET = {"pressure_model": "constraint", "constraint_weight": "smooth", "packing": "hexagonal"}
+"""The scheme under which a tank at rest stays at rest: the constraint pressure (a force that does
+no net work), its smooth weight (no jump where a pair crosses r_e) and the hexagonal packing (the
+square lattice is not the densest arrangement at n0 and collapses under a force that does no work)."""
+
+
+def test_tank_at_rest_stays_quiet_with_the_constraint_pressure_on_the_hexagonal_packing():
+    from mpsflow.stability import tank_at_rest
+
+    quiet, default = tank_at_rest(dict(QUIET), quick=True), tank_at_rest({}, quick=True)
+    print(f"quick tank (l0 = 0.02 m, 3 s): {quiet}; default: {default}")
+    assert quiet["tank: particles lost"] == 0
+    # the issue's targets (its 10-s run is the slow test below): RMS speed ≤ 1e-3 √(gH) (measured
+    # 7.3e-4; the default scheme: 0.103) and the bottom row's pressure within 2 % of hydrostatic
+    # (measured −0.1 %)
+    assert quiet["tank: RMS speed / √(gH)"] <= 1e-3
+    assert abs(quiet["tank: bottom pressure error"]) <= 0.02
+    assert default["tank: RMS speed / √(gH)"] > 30 * quiet["tank: RMS speed / √(gH)"]
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("options", [
     pytest.param({}, id="laplacian", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); in the last "
-        "recording its bottom pressure (mean over the last 2 s) was −1.2 % and its kinetic energy fell over "
-        "the last 5 s, but earlier ones missed those too: see docs/stability/tank_instability.md"))),
+        "known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); its bottom "
+        "pressure (+0.7 %) and kinetic-energy slope (−3.8e-5) met the other targets in the last recording: "
+        "see docs/stability/tank_instability.md"))),
+    pytest.param(QUIET, id="constraint_smooth_hexagonal"),
     pytest.param({"pressure_model": "constraint"}, id="constraint", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: the constraint pressure settles to 0.0047 √(gH) RMS after 10 s, not to 1e-3; its bottom "
-        "pressure (+0.0 %) and kinetic-energy slope (+1.8e-6) vary from run to run: see docs/validation.md"))),
+        "known: on the square lattice the constraint pressure settles to 0.0047 √(gH) RMS after 10 s, not to "
+        "1e-3 (the lattice collapses into a denser one); its bottom pressure and kinetic-energy slope vary "
+        "from run to run: see docs/validation.md"))),
 ])
 def test_tank_at_rest_for_10_s_meets_the_quiet_targets(options):
     from mpsflow.stability import tank_at_rest

@@ -24,6 +24,7 @@ class Simulation:
         zones: Sequence[tuple[str, Sequence[float], int]] = ...,
         inflow: Optional[tuple[str, Sequence[float]]] = ...,
         outflow: Optional[tuple[int, float, float]] = ...,
+        packing: Optional[tuple[float, float]] = ...,
         **options: Any,
     ) -> None: ...
     def step(self, n: int) -> None:
@@ -86,7 +87,10 @@ def build_particles(
     shapes: list[tuple[str, list[float], list[float]]],
     periodic: list[Optional[tuple[float, float]]],
     domain: Optional[tuple[list[float], list[float]]] = None,
+    packing: str = "square",
 ) -> tuple[
-    npt.NDArray[np.float64], npt.NDArray[np.uint8], list[float], list[float], npt.NDArray[np.float64]
+    npt.NDArray[np.float64], npt.NDArray[np.uint8], list[float], list[float], npt.NDArray[np.float64],
+    Optional[tuple[float, float]],
 ]:
-    """Particles of a scene built from shapes ('water', 'solid', 'tank', 'open_tank')."""
+    """Particles of a scene built from shapes ('water', 'solid', 'tank', 'open_tank') on the square or
+    hexagonal lattice; the last item is the hexagonal lattice's spacings (a, b), or None."""

@@ -37,10 +37,12 @@ def _courant_dt(spacing: float, speed: float, courant: float = 0.2) -> float:
     return courant * spacing / speed
 
 
-def hydrostatic_tank(spacing: float = 0.01, depth: float = 0.2, width: float = 0.4, dt: float = 1e-3, **options: Any) -> Simulation:
-    """Water ``depth`` deep at rest in an open tank ``width`` wide (2-D). Exact: p = ρ g (H − z)."""
+def hydrostatic_tank(spacing: float = 0.01, depth: float = 0.2, width: float = 0.4, dt: float = 1e-3, packing: str = "square",
+                     **options: Any) -> Simulation:
+    """Water ``depth`` deep at rest in an open tank ``width`` wide (2-D). Exact: p = ρ g (H − z).
+    ``packing``: the scene's lattice (:class:`~mpsflow.Scene`)."""
     _check(dict(spacing=spacing, depth=depth, width=width, dt=dt))
-    scene = Scene(spacing=spacing, dim=2)
+    scene = Scene(spacing=spacing, dim=2, packing=packing)
     scene.add_tank(Box((0, 0), (width, 2 * depth)))
     scene.add_water(Box((0, 0), (width, depth)))
     sim = Simulation(scene, dt=dt, **options)
@@ -72,23 +74,25 @@ def dam_break(spacing: float = 0.01, dt: float | None = None, dim: int = 2, dept
     return sim
 
 
-def wall_impact(spacing: float = 0.02, height: float = 0.3, dt: float | None = None, **options: Any) -> Simulation:
+def wall_impact(spacing: float = 0.02, height: float = 0.3, dt: float | None = None, packing: str = "square", **options: Any) -> Simulation:
     """Dam break in Buchner's (2002) geometry (wall-pressure data in ../shared/data): a water
     column ``height`` H high and 2H long at the left of a tank 5.366 H long (2.5 H high), 2-D. The
     surge hits the far wall, runs up, overturns and falls back. ``sim.info["probe"]`` holds the
     indices of the far wall's pressure-layer particles at 0.2 H (± l0), Buchner's pressure gauge;
-    nondimensionalise with T = t √(g/H), P = p/(ρ g H)."""
+    nondimensionalise with T = t √(g/H), P = p/(ρ g H). ``packing``: the scene's lattice."""
     _check(dict(spacing=spacing, height=height, dt=dt), optional=("dt",))
     H = height
     tank = round(5.366 * H / spacing) * spacing
-    scene = Scene(spacing=spacing, dim=2)
+    scene = Scene(spacing=spacing, dim=2, packing=packing)
     scene.add_tank(Box((0, 0), (tank, 2.5 * H)))
     scene.add_water(Box((0, 0), (2 * H, H)))
     if dt is None:
         dt = _courant_dt(spacing, math.sqrt(2 * G * H))
     sim = Simulation(scene, dt=dt, **options)
     x, kind = sim.positions, sim.kind
-    gauge = (kind == WALL) & (abs(x[:, 0] - (tank + 0.5 * spacing)) < 1e-9) & (abs(x[:, 1] - 0.2 * H) <= 1.01 * spacing)
+    # the pressure layer of the far wall (on the square lattice at tank + l0/2; on the hexagonal
+    # one its sites alternate 0.27 and 0.80 l0 behind the face)
+    gauge = (kind == WALL) & (x[:, 0] > tank) & (x[:, 0] < tank + spacing) & (abs(x[:, 1] - 0.2 * H) <= 1.01 * spacing)
     sim.info = {"H": H, "tank": tank, "probe": [int(i) for i in gauge.nonzero()[0]]}
     return sim
 
@@ -197,17 +201,18 @@ def brinkman_channel(
     return sim
 
 
-def porous_dam_break(medium: Medium | None = None, spacing: float = 0.01, dt: float | None = None, **options: Any) -> Simulation:
+def porous_dam_break(medium: Medium | None = None, spacing: float = 0.01, dt: float | None = None, packing: str = "square",
+                     **options: Any) -> Simulation:
     """A dam break (Koshizuka & Oka geometry, 2-D) whose surge runs into a porous block: the
     column L × 2L at the left wall, a block of ``medium`` (default gravel 1 of the paper) from x = 2L
-    to 3L and up to z = L on the floor of the 4L-wide, 4L-high tank."""
+    to 3L and up to z = L on the floor of the 4L-wide, 4L-high tank. ``packing``: the scene's lattice."""
     _check(dict(spacing=spacing, dt=dt), optional=("dt",))
     from .media import GRAVEL_1
 
     medium = GRAVEL_1 if medium is None else medium
     n = max(2, round(0.146 / spacing))
     L = n * spacing
-    scene = Scene(spacing=spacing, dim=2)
+    scene = Scene(spacing=spacing, dim=2, packing=packing)
     scene.add_tank(Box((0, 0), (4 * L, 4 * L)))  # tall: the run-up on the far wall passes 3L
     scene.add_water(Box((0, 0), (L, 2 * L)))
     scene.add_porous_zone(Box((2 * L, -spacing), (3 * L, L)), medium)

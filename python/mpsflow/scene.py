@@ -89,6 +89,13 @@ class Scene:
     dummy layers); the default 4 covers an effective radius of up to 4 l0 (the standard Laplacian
     radius is 3.1 l0).
 
+    ``packing="hexagonal"`` (2-D) puts water and walls alike on one hexagonal lattice with one
+    particle per l0² (rows 0.93 l0 apart, particles 1.07 l0 apart along a row, fitted to a periodic
+    x-range), anchored at the origin; n0 and λ are then that lattice's. With
+    ``pressure_model="constraint", constraint_weight="smooth"`` it is the packing under which a tank
+    at rest stays at rest (the square lattice is not the densest arrangement at n0 and collapses).
+    Not with an inflow.
+
     Examples
     --------
     >>> scene = Scene(spacing=0.01, dim=2)
@@ -100,6 +107,7 @@ class Scene:
     dim: int = 2
     wall_layers: int = 4
     free_surface: bool = True
+    packing: str = "square"
     shapes: list[tuple[str, Box]] = field(default_factory=list)
     periodic: list[Optional[tuple[float, float]]] = field(default_factory=list)
     domain: Optional[Box] = None
@@ -116,6 +124,10 @@ class Scene:
             raise invalid("wall_layers", self.wall_layers, "an integer from 1 to 8")
         if not isinstance(self.free_surface, (bool, np.bool_)):
             raise invalid("free_surface", self.free_surface, "True or False")
+        if not (isinstance(self.packing, str) and self.packing in ("square", "hexagonal")):
+            raise invalid("packing", self.packing, "'square' (the paper's lattice) or 'hexagonal' (2-D)")
+        if self.packing == "hexagonal" and self.dim != 2:
+            raise invalid("packing", self.packing, "'square' in 3-D (the hexagonal packing is 2-D)")
         self.spacing, self.dim, self.wall_layers = float(self.spacing), int(self.dim), int(self.wall_layers)
         self.free_surface = bool(self.free_surface)
         self._check_fields()
@@ -341,16 +353,18 @@ class Scene:
 
     def build(self) -> dict[str, np.ndarray]:
         """The particles: ``positions`` (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``,
-        ``solids`` (M, 2 dim)."""
+        ``solids`` (M, 2 dim), ``lattice`` (the hexagonal packing's spacings (a, b), or None)."""
         if not self.shapes:
             raise invalid("scene", "no shapes", "at least one water block (add_water)")
         domain = None if self.domain is None else (list(self.domain.lo), list(self.domain.hi))
-        positions, kinds, lo, hi, solids = _core.build_particles(
+        positions, kinds, lo, hi, solids, lattice = _core.build_particles(
             self.dim,
             self.spacing,
             self.wall_layers,
             [(what, list(b.lo), list(b.hi)) for what, b in self.shapes],
             list(self.periodic),
             domain,
+            self.packing,
         )
-        return {"positions": positions, "kinds": kinds, "domain_lo": np.array(lo), "domain_hi": np.array(hi), "solids": solids}
+        return {"positions": positions, "kinds": kinds, "domain_lo": np.array(lo), "domain_hi": np.array(hi), "solids": solids,
+                "lattice": lattice}

@@ -15,7 +15,7 @@ The format (every table but ``[scene]`` and ``numerics.dt`` optional)::
     description = "..."
     mirrors = { function = "dam_break", arguments = { spacing = 0.01 } }  # provenance, see Case
 
-    [scene]                     # mpsflow.Scene(spacing, dim, wall_layers, free_surface)
+    [scene]                     # mpsflow.Scene(spacing, dim, wall_layers, free_surface, packing)
     spacing = 0.01              # l0 [m]
     dim = 2
     wall_layers = 4
@@ -129,7 +129,7 @@ OPTIONS: dict[str, Any] = {
     "relaxation": float, "compressibility": float,
     "source_term": ("number_density", "mixed"), "mixed_source_weight": float,
     "clip_negative_pressure": bool, "gradient": ("own", "min"), "gradient_correction": bool,
-    "pressure_model": ("laplacian", "constraint"), "laplacian_blend": float,
+    "pressure_model": ("laplacian", "constraint"), "laplacian_blend": float, "constraint_weight": ("mps", "smooth"),
     "collision": bool, "shifting": float, "collision_distance": float, "wall_collision_distance": float, "restitution": float,
     "preconditioner": ("mic0", "ic0", "jacobi"), "mic_omega": float,
     "cg_tolerance": float, "cg_max_iterations": int, "cg_kernel": ("fused", "faer"),
@@ -155,7 +155,7 @@ so a None is not written). ``scene.inflow`` is stored as given: ``"reservoir"`` 
 key is a reservoir."""
 
 _SHAPES = ("water", "solid", "tank", "open_tank", "inflow")
-_SCENE_KEYS = ("spacing", "dim", "wall_layers", "free_surface", "shapes", "zones", "periodic", "domain", "inflow", "outflow")
+_SCENE_KEYS = ("spacing", "dim", "wall_layers", "free_surface", "packing", "shapes", "zones", "periodic", "domain", "inflow", "outflow")
 
 
 class _Missing:
@@ -298,7 +298,10 @@ def _scene(value: Any, path: str = "scene") -> Scene:
         raise invalid(f"{path}.dim", dim, "2 or 3")
     wall_layers = _int(t.get("wall_layers", 4), f"{path}.wall_layers", "an integer from 1 to 8")
     free_surface = _bool(t.get("free_surface", True), f"{path}.free_surface")
-    scene = _wrap(path, lambda: Scene(spacing=spacing, dim=dim, wall_layers=wall_layers, free_surface=free_surface))
+    packing = t.get("packing", "square")
+    if packing not in ("square", "hexagonal"):
+        raise invalid(f"{path}.packing", packing, "\"square\" or \"hexagonal\" (2-D)")
+    scene = _wrap(path, lambda: Scene(spacing=spacing, dim=dim, wall_layers=wall_layers, free_surface=free_surface, packing=packing))
     for k, p in enumerate(_array(t.get("periodic", []), f"{path}.periodic")):
         q = f"{path}.periodic[{k}]"
         pt = _table(p, q, ("axis", "lo", "hi"), ("axis", "lo", "hi"))
@@ -614,6 +617,8 @@ def _medium_data(m: Medium) -> Any:
 
 def _scene_data(scene: Scene) -> dict[str, Any]:
     d: dict[str, Any] = {"spacing": scene.spacing, "dim": scene.dim, "wall_layers": scene.wall_layers, "free_surface": bool(scene.free_surface)}
+    if scene.packing != "square":
+        d["packing"] = scene.packing
     if scene.domain is not None:
         d["domain"] = {"lo": list(scene.domain.lo), "hi": list(scene.domain.hi)}
     if scene.inflow is not None:  # None values (optional keys left out) are not written

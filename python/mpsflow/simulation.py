@@ -55,6 +55,10 @@ class Simulation:
         matches the experiment (mean of 8 runs: +0.4 %, against −21 % with "laplacian").
         ``gradient``, ``gradient_correction`` and ``porous_pressure`` do not apply to it (porous
         zones enter in divergence form)
+        ``constraint_weight`` ("mps" (default) | "smooth", only with "constraint"): the weight of
+        the constraint's number density — eq. (7), or r_e/r + r/r_e − 2 whose slope vanishes at
+        r_e, so that the force does not jump where a pair crosses r_e. "smooth" on a hexagonal
+        packing (``Scene(packing="hexagonal")``) holds a tank at rest to 1e-4 √(gH) over 10 s
         ``laplacian_blend`` (fraction in (0, 1], default 0.3, only with "constraint"): the share
         of eq. (12)'s Laplacian in its pressure equation, which gives stiffness to an odd–even
         pressure pattern that exerts no force on a lattice
@@ -128,6 +132,7 @@ class Simulation:
             zones,
             scene.inflow_input(),
             None if scene.outflow is None else (scene.outflow["axis"], scene.outflow["position"], scene.outflow["side"]),
+            built["lattice"],
             **options,
         )
 

@@ -37,32 +37,39 @@ SCHEMES: dict[str, dict[str, Any]] = {
     "standard + mixed source": {"source_term": "mixed"},
     "standard + gradient correction": {"gradient_correction": True},
     "standard + constraint pressure": {"pressure_model": "constraint"},
+    "constraint + smooth weight + hexagonal packing": {"pressure_model": "constraint", "constraint_weight": "smooth", "packing": "hexagonal"},
     "standard - collision": {"collision": False},
     "standard - shifting": {"shifting": 0.0},
 }
 """The named schemes: the paper's formulation, MPS-Basic, the default (MPS-Basic + particle
 shifting), and the default with one stabilisation changed: the mixed PPE source of Tanaka &
 Masunaga (2010), the gradient correction of Khayyer & Gotoh (2011), the number-density
-constraint's pressure (``pressure_model="constraint"``), no collision model, no particle
-shifting."""
+constraint's pressure (``pressure_model="constraint"``) alone and with its smooth weight on the
+hexagonal packing (``Scene(packing="hexagonal")``: not for the seepage box, whose inflow needs the
+square lattice — "—" in the table), no collision model, no particle shifting."""
 
 
 def tank_at_rest(options: dict, quick: bool) -> dict[str, float]:
     import mpsflow as mf
 
     spacing, until = (0.02, 3.0) if quick else (0.01, 10.0)
-    sim = mf.cases.hydrostatic_tank(spacing=spacing, depth=0.2, **options)
-    H, n = sim.info["depth"], int(sim.fluid.sum())
+    sim = mf.cases.hydrostatic_tank(spacing=spacing, depth=0.2, **options)  # options may hold "packing"
+    n = int(sim.fluid.sum())
+    # the rows as built: the square lattice's are l0 apart from l0/2 up to H − l0/2, the
+    # hexagonal one's 0.93 l0; the water's surface is half a row above the top row
+    rows = np.unique(np.round(sim.positions[sim.fluid, 1], 9))
+    row = rows[1] - rows[0]
+    H = rows[-1] + row / 2
     t, ke, p_bottom = [], [], []
     while sim.time < until - 1e-9:
         sim.step(max(1, round(0.05 / sim.dt)))
         v = sim.velocities[sim.fluid]
         t.append(sim.time)
         ke.append(0.5 * (v**2).sum())
-        bottom = sim.fluid & (sim.positions[:, 1] < 1.5 * spacing)
+        bottom = sim.fluid & (sim.positions[:, 1] < rows[0] + row / 2)  # halfway to the second row
         p_bottom.append(sim.pressure[bottom].mean())
     f = sim.fluid
-    p_exact = 1000 * G * (H - 0.5 * spacing)
+    p_exact = 1000 * G * (H - rows[0])
     half = np.array(t) >= until / 2
     # the bottom row's mean pressure averaged over the last fifth of the run: one instant of a
     # churning tank swings by ±20 % (rounding alone moved the end value from +12 % to −21 %)
@@ -167,7 +174,8 @@ def stability_study(quick: bool = False, out: Optional[str] = None, progress: bo
 
     schemes = SCHEMES if schemes is None else schemes
     names = list(CASES) if cases is None else cases
-    jobs = [(s, c) for s in schemes for c in names]
+    # the hexagonal packing takes no inflow: the seepage box is not run with it
+    jobs = [(s, c) for s in schemes for c in names if not (c == "seepage steadiness" and schemes[s].get("packing") == "hexagonal")]
     bar = None
     if progress:
         from tqdm.auto import tqdm

@@ -158,7 +158,7 @@ impl<const D: usize> Parameters<D> {
     /// and MIC(0), which keeps the row sums, breaks down on it (in 3-D in the first 20 steps of a
     /// dam break); IC(0) took 20.4 CG iterations per step where MIC(0) took 18.8 in 2-D.
     pub fn use_constraint_pressure(&mut self, laplacian_blend: f64) {
-        self.pressure_model = PressureModel::Constraint { laplacian_blend };
+        self.pressure_model = PressureModel::Constraint { laplacian_blend, weight: Default::default() };
         self.solver.preconditioner = Preconditioner::IncompleteCholesky;
     }
 
@@ -202,7 +202,7 @@ impl<const D: usize> Parameters<D> {
                 return Err(MpsError::invalid("mixed_source_weight", weight, "a value in [0, 1]"));
             }
         }
-        if let PressureModel::Constraint { laplacian_blend } = self.pressure_model {
+        if let PressureModel::Constraint { laplacian_blend, .. } = self.pressure_model {
             if !(laplacian_blend > 0.0 && laplacian_blend <= 1.0) {
                 return Err(MpsError::invalid(
                     "laplacian_blend",

@@ -5,6 +5,7 @@ use crate::domain::{Aabb, Domain};
 use crate::effects::porous::{Medium, PorousZone, ZoneShape};
 use crate::error::{MpsError, Result};
 use crate::neighbors::NeighborList;
+use crate::kernel::Packing;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
 
@@ -28,6 +29,8 @@ pub struct Scene<const D: usize> {
     pub inflow: Option<Inflow<D>>,
     /// An outflow removing the water that passes it.
     pub outflow: Option<Outflow>,
+    /// The lattice the particles start on (n0 and λ are that lattice's).
+    pub packing: Packing,
 }
 
 impl<const D: usize> Scene<D> {
@@ -37,6 +40,20 @@ impl<const D: usize> Scene<D> {
     pub fn validate(&self) -> Result<()> {
         if !(self.spacing.is_finite() && self.spacing > 0.0) {
             return Err(MpsError::invalid("spacing", self.spacing, "a finite spacing > 0 m"));
+        }
+        if let Packing::Hexagonal { a, b } = self.packing {
+            if D != 2 {
+                return Err(MpsError::invalid("packing", "hexagonal", "'square' in 3-D (the hexagonal packing is 2-D)"));
+            }
+            if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
+                return Err(MpsError::invalid("packing", format!("hexagonal a = {a}, b = {b}"), "spacings > 0"));
+            }
+            if self.inflow.is_some() {
+                return Err(MpsError::invalid("packing", "hexagonal", "'square' with an inflow (its new particles come on the square lattice)"));
+            }
+            if self.domain.periodic[D - 1] {
+                return Err(MpsError::invalid("packing", "hexagonal", "'square' with a periodic vertical axis"));
+            }
         }
         let n = self.particles.len();
         let p = &self.particles;
@@ -154,6 +171,7 @@ pub struct SceneBuilder<const D: usize> {
     zones: Vec<PorousZone<D>>,
     inflow: Option<Inflow<D>>,
     outflow: Option<Outflow>,
+    hexagonal: bool,
 }
 
 impl<const D: usize> SceneBuilder<D> {
@@ -172,6 +190,24 @@ impl<const D: usize> SceneBuilder<D> {
             zones: Vec::new(),
             inflow: None,
             outflow: None,
+            hexagonal: false,
+        }
+    }
+
+    /// Packs the particles of the shapes added after this call on the hexagonal lattice
+    /// ([`Packing::hexagonal`], 2-D; set any periodic axis first: the lattice is fitted to it),
+    /// one lattice for the whole scene — water and walls alike — anchored at the origin.
+    pub fn hexagonal_packing(&mut self) -> &mut Self {
+        self.hexagonal = true;
+        self
+    }
+
+    /// The packing the shapes are filled with.
+    fn packing(&self) -> Packing {
+        if self.hexagonal {
+            Packing::hexagonal(self.spacing, self.periodic[0].map(|(lo, hi)| hi - lo))
+        } else {
+            Packing::Square
         }
     }
 
@@ -234,8 +270,35 @@ impl<const D: usize> SceneBuilder<D> {
         self
     }
 
-    /// Lattice points `lo + (k + ½) l0` filling `b`.
+    /// Lattice points filling `b`: `lo + (k + ½) l0` on the square lattice; on the hexagonal one
+    /// the sites `((i + ¼ + ½ (j mod 2)) a, (j + ½) b)` (shifted by a periodic axis' start) with
+    /// `lo ≤ x < hi`.
     fn lattice(&self, b: &Aabb<D>) -> Vec<SVector<f64, D>> {
+        if let Packing::Hexagonal { a, b: row } = self.packing() {
+            if D == 2 {
+                let x0 = self.periodic[0].map_or(0.0, |(lo, _)| lo);
+                let mut out = Vec::new();
+                let (j0, j1) = ((b.lo[1] / row - 0.5).floor() as i64 - 1, (b.hi[1] / row - 0.5).ceil() as i64 + 1);
+                for j in j0..=j1 {
+                    let y = (j as f64 + 0.5) * row;
+                    if y < b.lo[1] || y >= b.hi[1] {
+                        continue;
+                    }
+                    let shift = 0.25 + 0.5 * j.rem_euclid(2) as f64;
+                    let (i0, i1) = (((b.lo[0] - x0) / a - shift).floor() as i64 - 1, ((b.hi[0] - x0) / a - shift).ceil() as i64 + 1);
+                    for i in i0..=i1 {
+                        let x = x0 + (i as f64 + shift) * a;
+                        if x >= b.lo[0] && x < b.hi[0] {
+                            let mut p = SVector::zeros();
+                            p[0] = x;
+                            p[1] = y;
+                            out.push(p);
+                        }
+                    }
+                }
+                return out;
+            }
+        }
         let l0 = self.spacing;
         let counts: Vec<usize> = (0..D).map(|k| ((b.hi[k] - b.lo[k]) / l0 - 1e-9).ceil().max(0.0) as usize).collect();
         let total: usize = counts.iter().product();
@@ -277,8 +340,22 @@ impl<const D: usize> SceneBuilder<D> {
             let kind = if depth < l0 { Kind::Wall } else { Kind::Dummy };
             self.particles.push(x, kind);
         }
-        self.solids.push(b);
+        let mut solid = b;
+        for k in 0..D {
+            if self.periodic[k].is_none() {
+                solid.lo[k] += self.notch_depth();
+                solid.hi[k] -= self.notch_depth();
+            }
+        }
+        self.solids.push(solid);
         self
+    }
+
+    /// How far the penetration check's solids stand back from a wall's face: 0 on the square
+    /// lattice; half a spacing on the hexagonal one, whose wall sites alternate 0.27 and 0.80 l0
+    /// behind the face, leaving notches 1.86 l0 wide that water enters without passing the wall.
+    fn notch_depth(&self) -> f64 {
+        if self.hexagonal { 0.5 * self.spacing } else { 0.0 }
     }
 
     /// Walls of `layers` layers around the box `interior` (open at the top when `open_top`; the last
@@ -316,9 +393,9 @@ impl<const D: usize> SceneBuilder<D> {
                 }
                 let mut slab = outer;
                 if side == 0 {
-                    slab.hi[k] = interior.lo[k];
+                    slab.hi[k] = interior.lo[k] - self.notch_depth();
                 } else {
-                    slab.lo[k] = interior.hi[k];
+                    slab.lo[k] = interior.hi[k] + self.notch_depth();
                 }
                 self.solids.push(slab);
             }
@@ -360,6 +437,7 @@ impl<const D: usize> SceneBuilder<D> {
             zones: self.zones.clone(),
             inflow: self.inflow,
             outflow: self.outflow,
+            packing: self.packing(),
         };
         scene.validate()?;
         Ok(scene)
@@ -397,5 +475,100 @@ pub mod examples {
         b.add_tank(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([width, 2.0 * depth])), true);
         b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([width, depth])));
         b.build().expect("tank scene is valid")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::kernel::{KernelConstants, smooth_weight};
+    use crate::operators::Stencil;
+
+    fn hexagonal_tank(l0: f64) -> Scene<2> {
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.hexagonal_packing();
+        b.add_tank(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.3])), true);
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.15])));
+        b.build().expect("hexagonal tank is valid")
+    }
+
+    /// Water and walls on one hexagonal lattice: every particle's nearest neighbour is a (or the
+    /// row-to-row distance) away, and an interior water particle has exactly the lattice's n0 —
+    /// for eq. (7)'s weight and for the smooth one — so the water starts at its reference density.
+    #[test]
+    fn a_hexagonal_tank_is_one_lattice_and_its_interior_has_the_lattices_n0() {
+        let l0 = 0.01;
+        let scene = hexagonal_tank(l0);
+        let Packing::Hexagonal { a, b } = scene.packing else { panic!("not hexagonal") };
+        assert!((a * b - l0 * l0).abs() < 1e-12 * l0 * l0, "one particle per l0²");
+        let p = &scene.particles;
+        let mut list = NeighborList::default();
+        list.build(&p.position, &scene.domain, 2.1 * l0, false);
+        let stencil = Stencil { positions: &p.position, kinds: &p.kind, domain: &scene.domain, neighbors: &list, parallel: false };
+        let nearest = (a * a / 4.0 + b * b).sqrt().min(a);
+        for i in 0..p.len() {
+            let mut closest = f64::INFINITY;
+            stencil.for_neighbors(i, 2.1 * l0, |_, rij, _| closest = closest.min(rij.norm()));
+            assert!(closest >= nearest * (1.0 - 1e-9), "particle {i}: a neighbour {closest} away, the lattice's nearest is {nearest}");
+        }
+        let kernel = KernelConstants::from_packing(scene.packing, 2, l0, 2.1 * l0);
+        let centre = (0..p.len())
+            .filter(|&i| p.kind[i] == Kind::Fluid)
+            .min_by(|&i, &j| {
+                let d = |k: usize| (p.position[k] - SVector::from([0.15, 0.07])).norm();
+                d(i).total_cmp(&d(j))
+            })
+            .unwrap();
+        let (mut n, mut ns) = (0.0, 0.0);
+        stencil.for_neighbors(centre, kernel.re, |_, rij, w| {
+            n += w;
+            ns += smooth_weight(rij.norm(), kernel.re);
+        });
+        assert!((n - kernel.n0).abs() < 1e-12 * kernel.n0, "{n} vs {}", kernel.n0);
+        assert!((ns - kernel.smooth_n0).abs() < 1e-12 * kernel.smooth_n0, "{ns} vs {}", kernel.smooth_n0);
+        // the penetration check stands half a spacing behind the faces (the notches of the wall)
+        let right = scene.solids.iter().find(|b| b.lo[0] > 0.29).expect("right wall slab");
+        assert!((right.lo[0] - (0.3 + 0.5 * l0)).abs() < 1e-12);
+        // the walls: the pressure layer within l0 of the interior, dummies behind it
+        for i in 0..p.len() {
+            let x = p.position[i];
+            let outside = (-x[0]).max(x[0] - 0.3).max(-x[1]).max(0.0);
+            match p.kind[i] {
+                Kind::Wall => assert!(outside > 0.0 && outside < l0),
+                Kind::Dummy => assert!(outside >= l0),
+                _ => assert_eq!(outside, 0.0),
+            }
+        }
+    }
+
+    #[test]
+    fn the_hexagonal_packing_is_2d_only_and_takes_no_inflow() {
+        let mut b = SceneBuilder::<3>::new(0.02, 4);
+        b.hexagonal_packing();
+        b.add_water(Aabb::new(SVector::zeros(), SVector::from([0.1, 0.1, 0.1])));
+        assert!(b.build().unwrap_err().to_string().contains("packing"));
+        let mut b = SceneBuilder::<2>::new(0.02, 4);
+        b.hexagonal_packing();
+        b.add_reservoir(Aabb::new(SVector::zeros(), SVector::from([0.1, 0.2])), 0.1);
+        assert!(b.build().unwrap_err().to_string().contains("inflow"));
+    }
+
+    /// Fitted to a periodic x-range: the lattice wraps onto itself (the last column is a from the
+    /// first across the seam).
+    #[test]
+    fn a_periodic_hexagonal_lattice_fits_its_period() {
+        let l0 = 0.01;
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.periodic(0, 0.0, 0.25);
+        b.hexagonal_packing();
+        b.add_water(Aabb::new(SVector::zeros(), SVector::from([0.25, 0.05])));
+        let scene = b.build().unwrap();
+        let Packing::Hexagonal { a, .. } = scene.packing else { panic!() };
+        let columns = 0.25 / a;
+        assert!((columns - columns.round()).abs() < 1e-9, "{columns} columns");
+        let row: Vec<f64> = scene.particles.position.iter().filter(|x| (x[1] - scene.particles.position[0][1]).abs() < 1e-12).map(|x| x[0]).collect();
+        assert_eq!(row.len() as f64, columns.round());
+        let (first, last) = (row.iter().cloned().fold(f64::INFINITY, f64::min), row.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
+        assert!((first + 0.25 - last - a).abs() < 1e-12);
     }
 }

@@ -154,8 +154,8 @@ impl<const D: usize> Simulation<D> {
             require_no_free_surface(&scene, &params)?;
         }
         Ok(Simulation {
-            kernel_density: KernelConstants::from_lattice(D, l0, params.number_density_radius * l0),
-            kernel_laplacian: KernelConstants::from_lattice(D, l0, params.laplacian_radius * l0),
+            kernel_density: KernelConstants::from_packing(scene.packing, D, l0, params.number_density_radius * l0),
+            kernel_laplacian: KernelConstants::from_packing(scene.packing, D, l0, params.laplacian_radius * l0),
             particles: scene.particles,
             spacing: l0,
             domain: scene.domain,
@@ -576,14 +576,14 @@ impl<const D: usize> Simulation<D> {
                 self.coefficient.extend(self.correction_step.iter().map(|h| h / dt));
             }
             let coefficient = harmonic.then_some(&self.coefficient[..]);
-            if let PressureModel::Constraint { laplacian_blend } = self.params.pressure_model {
-                self.constraint.build(&stencil, &self.kernel_density);
+            if let PressureModel::Constraint { laplacian_blend, weight } = self.params.pressure_model {
+                self.constraint.build(&stencil, &self.kernel_density, weight);
                 if let SourceTerm::Mixed { .. } = self.params.source_term {
                     // the rate of n_k in place of the divergence model
                     self.constraint.number_density_rate(&self.particles.velocity, &mut self.divergence);
                 }
                 for i in 0..self.source.len() {
-                    let deviation = self.number_density[i] - n0;
+                    let deviation = self.constraint.density[i] - self.constraint.n0;
                     self.source[i] = match self.params.source_term {
                         SourceTerm::NumberDensity => self.params.relaxation * density_term * deviation,
                         SourceTerm::Mixed { weight } => rho / dt * self.divergence[i] + weight * density_term * deviation,
@@ -595,7 +595,7 @@ impl<const D: usize> Simulation<D> {
                     &self.coefficient[..]
                 });
                 // the blended part: eq. (12) in divergence form, scaled to the constraint's S/d
-                let sd = self.kernel_density.constraint_sum / D as f64;
+                let sd = self.constraint.lattice_sum / D as f64;
                 let mut laplacian = std::mem::take(&mut self.blended_equation);
                 self.blended_source.clear();
                 self.blended_source.extend(self.source.iter().map(|b| b / sd));
@@ -701,7 +701,7 @@ impl<const D: usize> Simulation<D> {
 /// condition.
 fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters<D>) -> Result<()> {
     let l0 = scene.spacing;
-    let kernel = KernelConstants::from_lattice(D, l0, params.number_density_radius * l0);
+    let kernel = KernelConstants::from_packing(scene.packing, D, l0, params.number_density_radius * l0);
     let mut list = NeighborList::default();
     list.build(&scene.particles.position, &scene.domain, kernel.re, false);
     let stencil = Stencil { positions: &scene.particles.position, kinds: &scene.particles.kind, domain: &scene.domain, neighbors: &list, parallel: false };

@@ -4,7 +4,8 @@ use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
-use mpsflow_core::pressure::{DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
+use mpsflow_core::kernel::Packing;
+use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
 use mpsflow_core::pressure::solver::{CgKernel, Preconditioner, SolveStats};
 use mpsflow_core::simulation::State;
 use mpsflow_core::scene::SceneBuilder;
@@ -66,7 +67,7 @@ fn to_array2<'py, const D: usize>(py: Python<'py>, v: &[SVector<f64, D>]) -> Bou
 const OPTIONS: &[&str] = &[
     "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
     "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
-    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
+    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "constraint_weight", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
     "cg_kernel", "resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity", "speed_limit", "max_courant", "neighbor_skin", "courant", "threads", "parallel_threshold",
 ];
 
@@ -132,10 +133,18 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         Some("constraint") => p.use_constraint_pressure(DEFAULT_LAPLACIAN_BLEND),
         Some(other) => return Err(invalid("pressure_model", other, "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)")),
     }
+    match text("constraint_weight")?.as_deref() {
+        None => {}
+        Some(name @ ("mps" | "smooth")) => match &mut p.pressure_model {
+            PressureModel::Constraint { weight, .. } => *weight = if name == "smooth" { ConstraintWeight::Smooth } else { ConstraintWeight::Mps },
+            PressureModel::Laplacian => return Err(invalid("constraint_weight", name, "only with pressure_model='constraint'")),
+        },
+        Some(other) => return Err(invalid("constraint_weight", other, "'mps' (eq. 7) or 'smooth' (r_e/r + r/r_e − 2, no slope at r_e)")),
+    }
     if let Some(v) = get("laplacian_blend") {
         let blend = v.extract::<f64>().map_err(|_| invalid("laplacian_blend", v.to_string(), "a value of type f64"))?;
         match &mut p.pressure_model {
-            PressureModel::Constraint { laplacian_blend } => *laplacian_blend = blend,
+            PressureModel::Constraint { laplacian_blend, .. } => *laplacian_blend = blend,
             PressureModel::Laplacian => {
                 return Err(invalid("laplacian_blend", v.to_string(), "only with pressure_model='constraint' (the Laplacian model has no blend)"));
             }
@@ -218,9 +227,10 @@ fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> P
     d.set_item("gradient_correction", p.gradient_correction)?;
     match p.pressure_model {
         PressureModel::Laplacian => d.set_item("pressure_model", "laplacian")?,
-        PressureModel::Constraint { laplacian_blend } => {
+        PressureModel::Constraint { laplacian_blend, weight } => {
             d.set_item("pressure_model", "constraint")?;
             d.set_item("laplacian_blend", laplacian_blend)?;
+            d.set_item("constraint_weight", if weight == ConstraintWeight::Smooth { "smooth" } else { "mps" })?;
         }
     }
     d.set_item("collision", p.collision.is_some())?;
@@ -289,6 +299,7 @@ fn scene<const D: usize>(
     zones: &[(String, Vec<f64>, u16)],
     inflow: Option<(String, Vec<f64>)>,
     outflow: Option<(usize, f64, f64)>,
+    packing: Option<(f64, f64)>,
 ) -> PyResult<Scene<D>> {
     let position = vectors::<D>("positions", positions, None)?;
     let n = position.len();
@@ -336,6 +347,7 @@ fn scene<const D: usize>(
         .collect::<PyResult<Vec<_>>>()?;
     Ok(Scene {
         spacing,
+        packing: packing.map_or(Packing::Square, |(a, b)| Packing::Hexagonal { a, b }),
         particles,
         domain: Domain::new(Aabb::new(vector("domain_lo", &domain.0)?, vector("domain_hi", &domain.1)?), flags),
         solids,
@@ -371,7 +383,7 @@ struct Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (dim, spacing, positions, kinds, domain_lo, domain_hi, periodic, solids, free_surface, dt, media=Vec::new(), zones=Vec::new(), inflow=None, outflow=None, **options))]
+    #[pyo3(signature = (dim, spacing, positions, kinds, domain_lo, domain_hi, periodic, solids, free_surface, dt, media=Vec::new(), zones=Vec::new(), inflow=None, outflow=None, packing=None, **options))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         py: Python<'_>,
@@ -389,19 +401,20 @@ impl Simulation {
         zones: Vec<(String, Vec<f64>, u16)>,
         inflow: Option<(String, Vec<f64>)>,
         outflow: Option<(usize, f64, f64)>,
+        packing: Option<(f64, f64)>,
         options: Option<&Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
         let engine = match dim {
             2 => Engine::D2(
                 mpsflow_core::Simulation::new(
-                    scene::<2>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow)?,
+                    scene::<2>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow, packing)?,
                     parameters::<2>(dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
             ),
             3 => Engine::D3(
                 mpsflow_core::Simulation::new(
-                    scene::<3>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow)?,
+                    scene::<3>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow, packing)?,
                     parameters::<3>(dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
@@ -667,7 +680,7 @@ const MAX_PARTICLES: usize = 20_000_000;
 /// Builds the particles of a scene from shapes: `shapes` is a list of (what, lo, hi) with what in
 /// "water", "solid", "tank", "open_tank". Returns (positions, kinds, domain_lo, domain_hi, solids).
 #[pyfunction]
-#[pyo3(signature = (dim, spacing, layers, shapes, periodic, domain=None))]
+#[pyo3(signature = (dim, spacing, layers, shapes, periodic, domain=None, packing="square"))]
 #[allow(clippy::type_complexity)]
 fn build_particles<'py>(
     py: Python<'py>,
@@ -677,7 +690,8 @@ fn build_particles<'py>(
     shapes: &Bound<'py, PyList>,
     periodic: Vec<Option<(f64, f64)>>,
     domain: Option<(Vec<f64>, Vec<f64>)>,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>)> {
+    packing: &str,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)> {
     #[allow(clippy::type_complexity)]
     fn build<'py, const D: usize>(
         py: Python<'py>,
@@ -686,7 +700,8 @@ fn build_particles<'py>(
         shapes: &Bound<'py, PyList>,
         periodic: Vec<Option<(f64, f64)>>,
         domain: Option<(Vec<f64>, Vec<f64>)>,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>)> {
+        hexagonal: bool,
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)> {
         let mut b = SceneBuilder::<D>::new(spacing, layers);
         if periodic.len() != D {
             return Err(invalid("periodic", format!("{periodic:?}"), &format!("{D} entries")));
@@ -695,6 +710,9 @@ fn build_particles<'py>(
             if let Some((lo, hi)) = p {
                 b.periodic(k, *lo, *hi);
             }
+        }
+        if hexagonal {
+            b.hexagonal_packing();
         }
         if let Some((lo, hi)) = domain {
             b.domain(Aabb::new(vector("domain lo", &lo)?, vector("domain hi", &hi)?));
@@ -729,14 +747,23 @@ fn build_particles<'py>(
             scene.domain.bounds.lo.as_slice().to_vec(),
             scene.domain.bounds.hi.as_slice().to_vec(),
             Array2::from_shape_vec((m, 2 * D), solids).expect("shape").into_pyarray(py),
+            match scene.packing {
+                Packing::Square => None,
+                Packing::Hexagonal { a, b } => Some((a, b)),
+            },
         ))
     }
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(invalid("spacing", spacing, "a finite spacing > 0 m"));
     }
+    let hexagonal = match packing {
+        "square" => false,
+        "hexagonal" => true,
+        other => return Err(invalid("packing", other, "'square' or 'hexagonal' (2-D)")),
+    };
     match dim {
-        2 => build::<2>(py, spacing, layers, shapes, periodic, domain),
-        3 => build::<3>(py, spacing, layers, shapes, periodic, domain),
+        2 => build::<2>(py, spacing, layers, shapes, periodic, domain, hexagonal),
+        3 => build::<3>(py, spacing, layers, shapes, periodic, domain, hexagonal),
         other => Err(invalid("dim", other, "2 or 3")),
     }
 }

@@ -26,7 +26,8 @@
 //! do net work: a tank at rest then leaves its lattice (docs/stability/tank_instability.md).
 
 use super::{PressureEquation, matrix::SymmetricCsr, NO_ROW, number_unknowns};
-use crate::kernel::{KernelConstants, weight_derivative};
+use super::ConstraintWeight;
+use crate::kernel::{KernelConstants, smooth_weight, smooth_weight_derivative, weight, weight_derivative};
 use crate::operators::Stencil;
 use nalgebra::SVector;
 
@@ -43,6 +44,10 @@ pub struct Constraint<const D: usize> {
     by_constraint: Vec<(u32, SVector<f64, D>)>,
     /// `d/S`.
     scale: f64,
+    /// The constraint's number density `n_k` at every particle, its full-lattice value n0 and `S`.
+    pub density: Vec<f64>,
+    pub n0: f64,
+    pub lattice_sum: f64,
     /// Work rows of the assembly.
     row_sum: Vec<f64>,
     seen: Vec<bool>,
@@ -54,9 +59,22 @@ impl<const D: usize> Constraint<D> {
     ///
     /// `∂n_k/∂r_i = (r_e/r³) (x_k − x_i)` for a neighbour `k` of `i` (moving `i` towards `k` raises
     /// `n_k`), `∂n_i/∂r_i = Σ_j (r_e/r³) (x_j − x_i)` over all neighbours `j` (dummies included).
-    pub fn build(&mut self, stencil: &Stencil<'_, D>, kernel: &KernelConstants) {
+    pub fn build(&mut self, stencil: &Stencil<'_, D>, kernel: &KernelConstants, weight_of: ConstraintWeight) {
         let n = stencil.positions.len();
-        self.scale = D as f64 / kernel.constraint_sum;
+        let (w, dw): (fn(f64, f64) -> f64, fn(f64, f64) -> f64) = match weight_of {
+            ConstraintWeight::Mps => (weight, weight_derivative),
+            ConstraintWeight::Smooth => (smooth_weight, smooth_weight_derivative),
+        };
+        (self.n0, self.lattice_sum) = match weight_of {
+            ConstraintWeight::Mps => (kernel.n0, kernel.constraint_sum),
+            ConstraintWeight::Smooth => (kernel.smooth_n0, kernel.smooth_constraint_sum),
+        };
+        self.scale = D as f64 / self.lattice_sum;
+        self.density.clear();
+        self.density.resize(n, 0.0);
+        for (i, d) in self.density.iter_mut().enumerate() {
+            stencil.for_neighbors(i, kernel.re, |_, rij, _| *d += w(rij.norm(), kernel.re));
+        }
         self.start.clear();
         self.by_particle.clear();
         self.start.push(0);
@@ -69,7 +87,7 @@ impl<const D: usize> Constraint<D> {
                 let mut own = SVector::<f64, D>::zeros();
                 stencil.for_neighbors(i, kernel.re, |j, rij, _| {
                     let r = rij.norm();
-                    let g = rij * (-weight_derivative(r, kernel.re) / r);
+                    let g = rij * (-dw(r, kernel.re) / r);
                     own += g;
                     if stencil.kinds[j].has_pressure() {
                         self.by_particle.push((j as u32, g));
@@ -247,7 +265,7 @@ mod tests {
         list.build(&x, &domain, kernel.re, false);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
         let mut c = Constraint::default();
-        c.build(&stencil, &kernel);
+        c.build(&stencil, &kernel, ConstraintWeight::Mps);
         // one wavelength over the box: k l0 = 2π/40, truncation error O((k l0)²) ≈ 2.5 %
         let k = 2.0 * std::f64::consts::PI / (n as f64 * l0);
         let p: Vec<f64> = x.iter().map(|x| (k * x[0]).sin()).collect();
@@ -280,10 +298,17 @@ mod tests {
     }
 
     /// On a jittered patch with fluid, wall and dummy particles: `J` is the derivative of the
-    /// number density (central differences), and the matrix is `(d/S) Σ_i s_i J_ki·J_li` summed
-    /// pair by pair (with `s_i` a per-particle coefficient).
+    /// number density (central differences), for eq. (7)'s weight and the smooth one, and the
+    /// matrix is `(d/S) Σ_i s_i J_ki·J_li` summed pair by pair (with `s_i` a per-particle
+    /// coefficient).
     #[test]
     fn the_jacobian_is_the_number_density_derivative_and_the_matrix_its_product() {
+        for weight in [ConstraintWeight::Mps, ConstraintWeight::Smooth] {
+            jacobian_and_matrix(weight);
+        }
+    }
+
+    fn jacobian_and_matrix(weight: ConstraintWeight) {
         let l0 = 0.01;
         let n = 9;
         let mut seed = 12345u64;
@@ -306,15 +331,20 @@ mod tests {
             let mut list = NeighborList::default();
             list.build(x, &domain, kernel.re, false);
             let stencil = Stencil { positions: x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
-            let mut nd = vec![0.0; x.len()];
-            stencil.number_density(&kernel, &mut nd);
-            nd
+            let mut c = Constraint::default();
+            c.build(&stencil, &kernel, weight);
+            c.density
         };
         let mut list = NeighborList::default();
         list.build(&x, &domain, kernel.re, false);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
         let mut c = Constraint::default();
-        c.build(&stencil, &kernel);
+        c.build(&stencil, &kernel, weight);
+        let mut eq7 = vec![0.0; x.len()];
+        stencil.number_density(&kernel, &mut eq7);
+        if weight == ConstraintWeight::Mps {
+            assert_eq!(c.density, eq7, "with eq. (7) the constraint's density is eq. (9)'s");
+        }
         let jacobian = c.clone();
         let dense_j = |k: usize, i: usize| {
             let j = &jacobian;
@@ -341,7 +371,7 @@ mod tests {
         let mut eq = PressureEquation::default();
         c.assemble_into(&mut eq, &stencil, &given, None, &zero, 0.0, Some(&s), (&laplacian, 0.0));
         let a = eq.matrix.to_faer().to_dense();
-        let scale = 2.0 / kernel.constraint_sum;
+        let scale = 2.0 / c.lattice_sum;
         for (r, &k) in eq.particle_of.iter().enumerate() {
             for (q, &l) in eq.particle_of.iter().enumerate() {
                 let exact: f64 = (0..x.len()).filter(|&i| kinds[i].moves()).map(|i| scale * s[i] * dense_j(k as usize, i).dot(&dense_j(l as usize, i))).sum();

@@ -224,7 +224,18 @@ pub enum PressureModel {
     /// ∈ (0, 1] of the pressure equation is eq. (12)'s (times `S/d`): the constraint's own matrix
     /// leaves an odd–even pressure mode without stiffness on a lattice (it exerts no force), and
     /// incomplete Cholesky breaks down on it.
-    Constraint { laplacian_blend: f64 },
+    Constraint { laplacian_blend: f64, weight: ConstraintWeight },
+}
+
+/// The weight of the constraint model's number density (its constraint and force).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ConstraintWeight {
+    /// Eq. (7), the number density of the rest of the model.
+    #[default]
+    Mps,
+    /// [`crate::kernel::smooth_weight`], whose slope vanishes at r_e: the force is continuous where
+    /// a pair crosses r_e. With the hexagonal packing it holds a tank at rest to 1e-4 √(gH).
+    Smooth,
 }
 
 /// Source term of the pressure equation.

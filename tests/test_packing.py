@@ -1,0 +1,85 @@
+"""The hexagonal packing (``Scene(packing="hexagonal")``): one lattice for water and walls, its
+constants, and what it refuses. Its effect on a tank at rest is in ``tests/test_stability.py``."""
+
+import numpy as np
+import pytest
+
+import mpsflow as mf
+
+
+def tank(packing):
+    scene = mf.Scene(spacing=0.02, dim=2, packing=packing)
+    scene.add_tank(mf.Box((0, 0), (0.4, 0.4)))
+    scene.add_water(mf.Box((0, 0), (0.4, 0.2)))
+    return scene
+
+
+def test_water_and_walls_are_on_one_hexagonal_lattice_with_one_particle_per_cell():
+    built = tank("hexagonal").build()
+    a, b = built["lattice"]
+    l0 = 0.02
+    # one particle per l0² (as the square lattice), rows b = a √3/2 apart
+    assert a * b == pytest.approx(l0 * l0, rel=1e-12)
+    assert b == pytest.approx(a * np.sqrt(3) / 2, rel=1e-12)
+    x = built["positions"]
+    rows = np.unique(np.round(x[:, 1], 9))
+    assert np.allclose(np.diff(rows), b)
+    # along a row the particles are a apart, every other row shifted by a/2
+    for k, y in enumerate(rows[:4]):
+        xs = np.sort(x[np.isclose(x[:, 1], y), 0])
+        assert np.allclose(np.diff(xs), a)
+    shift = (np.sort(x[np.isclose(x[:, 1], rows[1]), 0])[0] - np.sort(x[np.isclose(x[:, 1], rows[0]), 0])[0]) % a
+    assert shift == pytest.approx(a / 2)
+    # the water fills its box: about as many particles as on the square lattice (200 there)
+    fluid = built["kinds"] == mf.FLUID
+    assert abs(fluid.sum() - 200) <= 20
+    assert built["lattice"] is not None and tank("square").build()["lattice"] is None
+
+
+def test_the_simulation_takes_the_hexagonal_lattices_n0():
+    hexagonal, square = mf.Simulation(tank("hexagonal"), dt=1e-3), mf.Simulation(tank("square"), dt=1e-3)
+    # n0 of r_e = 2.1 l0: 6 w(a) + 6 w(√3 a) on the hexagonal lattice, 4 w(l0) + 4 w(√2 l0) + 4 w(2 l0)
+    # on the square one
+    a = np.sqrt(2 / np.sqrt(3))
+    w = lambda r: 2.1 / r - 1
+    assert hexagonal.kernel["n0"] == pytest.approx(6 * w(a) + 6 * w(np.sqrt(3) * a), rel=1e-12)
+    assert square.kernel["n0"] == pytest.approx(4 * w(1) + 4 * w(np.sqrt(2)) + 4 * w(2), rel=1e-12)
+    # an interior water particle starts at n0
+    sim = hexagonal
+    sim.step(1)
+    x = sim.positions
+    middle = sim.fluid & (abs(x[:, 0] - 0.2) < 0.05) & (abs(x[:, 1] - 0.1) < 0.04)
+    assert np.allclose(sim.number_density[middle], sim.kernel["n0"], rtol=1e-3)
+
+
+@pytest.mark.parametrize("make, match", [
+    (lambda: mf.Scene(spacing=0.02, dim=3, packing="hexagonal"), "packing"),
+    (lambda: mf.Scene(spacing=0.02, dim=2, packing="triangular"), "packing"),
+    (lambda: mf.Scene(spacing=0.02, dim=2, packing=1), "packing"),
+])
+def test_bad_packings_are_refused(make, match):
+    with pytest.raises(mf.InvalidParameterError, match=match):
+        make()
+
+
+def test_the_hexagonal_packing_takes_no_inflow():
+    scene = mf.Scene(spacing=0.02, dim=2, packing="hexagonal")
+    scene.add_tank(mf.Box((0, 0), (1.0, 0.4)))
+    scene.add_reservoir(mf.Box((0, 0), (0.2, 0.4)), level=0.3)
+    with pytest.raises(mf.InvalidParameterError, match="inflow"):
+        mf.Simulation(scene, dt=1e-3)
+
+
+def test_constraint_weight_needs_the_constraint_pressure():
+    with pytest.raises(mf.InvalidParameterError, match="constraint_weight"):
+        mf.Simulation(tank("square"), dt=1e-3, constraint_weight="smooth")
+    sim = mf.Simulation(tank("square"), dt=1e-3, pressure_model="constraint", constraint_weight="smooth")
+    assert sim.parameters["constraint_weight"] == "smooth"
+
+
+def test_a_scene_file_keeps_the_packing(tmp_path):
+    from mpsflow import scenefile
+
+    path = scenefile.dump(tank("hexagonal"), tmp_path / "tank.toml", dt=1e-3)
+    assert scenefile.load(path).scene.packing == "hexagonal"
+    assert "packing" not in scenefile.dumps(tank("square"), dt=1e-3)
