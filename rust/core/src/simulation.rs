@@ -531,26 +531,41 @@ impl<const D: usize> Simulation<D> {
         // 3. number density n* at r*, free surface (eq. 13), source term, assembly of eq. (12)
         let t = Instant::now();
         let n0 = self.kernel_density.n0;
+        let mixed = matches!(self.params.source_term, SourceTerm::Mixed { .. });
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             stencil.number_density(&self.kernel_density, &mut self.number_density);
-            if let SourceTerm::Mixed { .. } = self.params.source_term {
+            if let PressureModel::Constraint { weight, .. } = self.params.pressure_model {
+                self.constraint.build(&stencil, &self.kernel_density, weight, &self.number_density);
+                if mixed {
+                    // the rate of n_k in place of the divergence model
+                    self.constraint.number_density_rate(&self.particles.velocity, &mut self.divergence);
+                }
+            } else if mixed {
                 stencil.divergence(&self.kernel_density, &self.particles.velocity, &mut self.divergence);
             }
         }
+        let constraint = matches!(self.params.pressure_model, PressureModel::Constraint { .. });
         if self.effects.free_surface {
             detect_free_surface(&self.number_density, &self.particles.kind, self.params.surface_threshold, n0, &mut self.on_surface);
         }
         let density_term = rho / (dt * dt);
+        // eq. (12)'s local porous source; the constraint model is in divergence form
+        let local = self.effects.porous && !constraint && self.params.porous_pressure == PorousPressure::LocalSource;
         for i in 0..self.source.len() {
-            let deviation = (self.number_density[i] - n0) / n0;
+            // eq. (12): (n* − n0)/n0 and −∇·u*; the constraint model: n*_k − n0 and the rate of n_k
+            // (n0 times those: its matrix is n0 times eq. 12's)
+            let (deviation, rate) = if constraint {
+                (self.constraint.density[i] - self.constraint.n0, self.divergence[i])
+            } else {
+                ((self.number_density[i] - n0) / n0, -self.divergence[i])
+            };
             let source = match self.params.source_term {
                 SourceTerm::NumberDensity => self.params.relaxation * density_term * deviation,
-                SourceTerm::Mixed { weight } => -rho / dt * self.divergence[i] + weight * density_term * deviation,
+                SourceTerm::Mixed { weight } => rho / dt * rate + weight * density_term * deviation,
             };
             // eq. (12): the source carries C_r/n inside a porous medium (Δt/h with the semi-implicit drag)
             //    (or, in divergence form, h/Δt is the pressure equation's coefficient instead)
-            let local = self.effects.porous && self.params.porous_pressure == PorousPressure::LocalSource;
             self.source[i] = if local { source / (self.correction_step[i] / dt) } else { source };
         }
         self.given.clone_from(&self.on_surface);
@@ -570,30 +585,15 @@ impl<const D: usize> Simulation<D> {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             let shift = rho * self.params.compressibility / (dt * dt);
             let given_pressure = matches!(self.inflow, Some(Inflow::Buffer(_))).then_some(&self.particles.pressure[..]);
-            let harmonic = self.effects.porous && self.params.porous_pressure == PorousPressure::HarmonicMean;
-            if harmonic {
+            // h/Δt per particle: the coefficient of the divergence form, and of the constraint
+            // model's J H Jᵀ, in porous scenes
+            let divergence_form = self.effects.porous && (constraint || self.params.porous_pressure == PorousPressure::HarmonicMean);
+            if divergence_form {
                 self.coefficient.clear();
                 self.coefficient.extend(self.correction_step.iter().map(|h| h / dt));
             }
-            let coefficient = harmonic.then_some(&self.coefficient[..]);
-            if let PressureModel::Constraint { laplacian_blend, weight } = self.params.pressure_model {
-                self.constraint.build(&stencil, &self.kernel_density, weight);
-                if let SourceTerm::Mixed { .. } = self.params.source_term {
-                    // the rate of n_k in place of the divergence model
-                    self.constraint.number_density_rate(&self.particles.velocity, &mut self.divergence);
-                }
-                for i in 0..self.source.len() {
-                    let deviation = self.constraint.density[i] - self.constraint.n0;
-                    self.source[i] = match self.params.source_term {
-                        SourceTerm::NumberDensity => self.params.relaxation * density_term * deviation,
-                        SourceTerm::Mixed { weight } => rho / dt * self.divergence[i] + weight * density_term * deviation,
-                    };
-                }
-                let coefficient = self.effects.porous.then(|| {
-                    self.coefficient.clear();
-                    self.coefficient.extend(self.correction_step.iter().map(|h| h / dt));
-                    &self.coefficient[..]
-                });
+            let coefficient = divergence_form.then_some(&self.coefficient[..]);
+            if let PressureModel::Constraint { laplacian_blend, .. } = self.params.pressure_model {
                 // the blended part: eq. (12) in divergence form, scaled to the constraint's S/d
                 let sd = self.constraint.lattice_sum / D as f64;
                 let mut laplacian = std::mem::take(&mut self.blended_equation);
@@ -641,10 +641,8 @@ impl<const D: usize> Simulation<D> {
         self.equation = equation; // its storage serves the next step's assembly
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-            let constraint = matches!(self.params.pressure_model, PressureModel::Constraint { .. });
-            let correction = if constraint {
-                None
-            } else if self.params.gradient_correction {
+            // (validation refuses the correction with the constraint model)
+            let correction = if self.params.gradient_correction {
                 self.correction.resize(self.particles.len(), SMatrix::zeros());
                 stencil.gradient_correction(&self.kernel_density, &mut self.correction);
                 Some(&self.correction[..])

@@ -31,6 +31,9 @@ use crate::kernel::{KernelConstants, smooth_weight, smooth_weight_derivative, we
 use crate::operators::Stencil;
 use nalgebra::SVector;
 
+/// A weight function of `(r, r_e)` or its derivative.
+type WeightFn = fn(f64, f64) -> f64;
+
 /// The Jacobian `J_ki = ∂n_k/∂r_i` of the number-density constraints at the current positions,
 /// stored by moving particle `i` (its constraints `k`: itself and its neighbours that carry
 /// pressure) and by constraint `k` (its moving particles `i`).
@@ -52,16 +55,19 @@ pub struct Constraint<const D: usize> {
     row_sum: Vec<f64>,
     seen: Vec<bool>,
     touched: Vec<u32>,
+    /// Work row pointers of the transpose.
+    next: Vec<usize>,
 }
 
 impl<const D: usize> Constraint<D> {
-    /// Builds `J` at the stencil's positions, with the number density's kernel.
+    /// Builds `J` at the stencil's positions, with the number density's kernel; `number_density`
+    /// is eq. (9)'s at the same positions (the constraint's own with eq. 7's weight).
     ///
     /// `∂n_k/∂r_i = (r_e/r³) (x_k − x_i)` for a neighbour `k` of `i` (moving `i` towards `k` raises
     /// `n_k`), `∂n_i/∂r_i = Σ_j (r_e/r³) (x_j − x_i)` over all neighbours `j` (dummies included).
-    pub fn build(&mut self, stencil: &Stencil<'_, D>, kernel: &KernelConstants, weight_of: ConstraintWeight) {
+    pub fn build(&mut self, stencil: &Stencil<'_, D>, kernel: &KernelConstants, weight_of: ConstraintWeight, number_density: &[f64]) {
         let n = stencil.positions.len();
-        let (w, dw): (fn(f64, f64) -> f64, fn(f64, f64) -> f64) = match weight_of {
+        let (w, dw): (WeightFn, WeightFn) = match weight_of {
             ConstraintWeight::Mps => (weight, weight_derivative),
             ConstraintWeight::Smooth => (smooth_weight, smooth_weight_derivative),
         };
@@ -71,9 +77,14 @@ impl<const D: usize> Constraint<D> {
         };
         self.scale = D as f64 / self.lattice_sum;
         self.density.clear();
-        self.density.resize(n, 0.0);
-        for (i, d) in self.density.iter_mut().enumerate() {
-            stencil.for_neighbors(i, kernel.re, |_, rij, _| *d += w(rij.norm(), kernel.re));
+        match weight_of {
+            ConstraintWeight::Mps => self.density.extend_from_slice(number_density),
+            ConstraintWeight::Smooth => {
+                self.density.resize(n, 0.0);
+                for (i, d) in self.density.iter_mut().enumerate() {
+                    stencil.for_neighbors(i, kernel.re, |_, rij, _| *d += w(rij.norm(), kernel.re));
+                }
+            }
         }
         self.start.clear();
         self.by_particle.clear();
@@ -110,10 +121,10 @@ impl<const D: usize> Constraint<D> {
         }
         self.by_constraint.clear();
         self.by_constraint.resize(self.by_particle.len(), (0, SVector::zeros()));
-        let mut next = self.t_start.clone();
+        self.next.clone_from(&self.t_start);
         for i in 0..n {
             for &(k, g) in &self.by_particle[self.start[i]..self.start[i + 1]] {
-                let at = &mut next[k as usize];
+                let at = &mut self.next[k as usize];
                 self.by_constraint[*at] = (i as u32, g);
                 *at += 1;
             }
@@ -264,8 +275,10 @@ mod tests {
         let mut list = NeighborList::default();
         list.build(&x, &domain, kernel.re, false);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
+        let mut nd = vec![0.0; x.len()];
+        stencil.number_density(&kernel, &mut nd);
         let mut c = Constraint::default();
-        c.build(&stencil, &kernel, ConstraintWeight::Mps);
+        c.build(&stencil, &kernel, ConstraintWeight::Mps, &nd);
         // one wavelength over the box: k l0 = 2π/40, truncation error O((k l0)²) ≈ 2.5 %
         let k = 2.0 * std::f64::consts::PI / (n as f64 * l0);
         let p: Vec<f64> = x.iter().map(|x| (k * x[0]).sin()).collect();
@@ -331,17 +344,19 @@ mod tests {
             let mut list = NeighborList::default();
             list.build(x, &domain, kernel.re, false);
             let stencil = Stencil { positions: x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
+            let mut nd = vec![0.0; x.len()];
+            stencil.number_density(&kernel, &mut nd);
             let mut c = Constraint::default();
-            c.build(&stencil, &kernel, weight);
+            c.build(&stencil, &kernel, weight, &nd);
             c.density
         };
         let mut list = NeighborList::default();
         list.build(&x, &domain, kernel.re, false);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
-        let mut c = Constraint::default();
-        c.build(&stencil, &kernel, weight);
         let mut eq7 = vec![0.0; x.len()];
         stencil.number_density(&kernel, &mut eq7);
+        let mut c = Constraint::default();
+        c.build(&stencil, &kernel, weight, &eq7);
         if weight == ConstraintWeight::Mps {
             assert_eq!(c.density, eq7, "with eq. (7) the constraint's density is eq. (9)'s");
         }
