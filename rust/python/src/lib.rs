@@ -6,7 +6,7 @@ use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
 use mpsflow_core::operators::GradientReference;
 use mpsflow_core::kernel::Packing;
 use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
-use mpsflow_core::pressure::solver::{CgKernel, Preconditioner, SolveStats};
+use mpsflow_core::pressure::solver::{CgKernel, DEFAULT_TWO_LEVEL_UNKNOWNS, Preconditioner, SolveStats};
 use mpsflow_core::simulation::State;
 use mpsflow_core::scene::SceneBuilder;
 use mpsflow_core::{Aabb, Domain, Kind, MpsError, Parameters, Particles, Scene, probes};
@@ -159,10 +159,26 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     p.collision = collision.then_some(Collision { ..c });
     match text("preconditioner")?.as_deref() {
         None => {}
+        Some("auto") => {
+            p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 };
+            p.solver.two_level_above = Some(DEFAULT_TWO_LEVEL_UNKNOWNS);
+        }
+        Some("mic0") => {
+            p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 };
+            p.solver.two_level_above = None;
+        }
         Some("ic0") => p.solver.preconditioner = Preconditioner::IncompleteCholesky,
-        Some("mic0") => p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 },
         Some("jacobi") => p.solver.preconditioner = Preconditioner::Jacobi,
-        Some(other) => return Err(invalid("preconditioner", other, "'mic0' (default), 'ic0' (the paper's ICCG) or 'jacobi'")),
+        Some("two_level") => p.solver.preconditioner = Preconditioner::TwoLevel,
+        Some(other) => {
+            return Err(invalid(
+                "preconditioner",
+                other,
+                &format!(
+                    "'auto' (default: 'mic0', and 'two_level' from {DEFAULT_TWO_LEVEL_UNKNOWNS} unknowns in 2-D), 'mic0', 'two_level' (IC(0) with aggregate deflation), 'ic0' (the paper's ICCG) or 'jacobi'"
+                ),
+            ));
+        }
     }
     if let Some(v) = get("mic_omega") {
         let omega = v.extract::<f64>().map_err(|_| invalid("mic_omega", v.to_string(), "a float"))?;
@@ -244,9 +260,10 @@ fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> P
         Preconditioner::Jacobi => d.set_item("preconditioner", "jacobi")?,
         Preconditioner::IncompleteCholesky => d.set_item("preconditioner", "ic0")?,
         Preconditioner::ModifiedIncompleteCholesky { omega } => {
-            d.set_item("preconditioner", "mic0")?;
+            d.set_item("preconditioner", if p.solver.two_level_above.is_some() { "auto" } else { "mic0" })?;
             d.set_item("mic_omega", omega)?;
         }
+        Preconditioner::TwoLevel => d.set_item("preconditioner", "two_level")?,
     }
     d.set_item("cg_tolerance", p.solver.rel_tolerance)?;
     d.set_item("cg_max_iterations", p.solver.max_iterations)?;

@@ -11,6 +11,7 @@
 //! (no Dirichlet particle) nonsingular.
 
 pub mod constraint;
+pub mod deflation;
 pub mod ic0;
 pub mod matrix;
 pub mod solver;

@@ -1,5 +1,6 @@
 //! Preconditioned conjugate gradients for the pressure equation, with faer's CG.
 
+use super::deflation::Deflation;
 use super::ic0::{IncompleteCholesky, column, column_mut};
 use super::matrix::SymmetricCsr;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
@@ -17,7 +18,23 @@ pub enum Preconditioner {
     /// Modified incomplete Cholesky MIC(0) with relaxation ω (Gustafsson 1978): IC(0) whose dropped
     /// fill-in goes to the diagonal, times ω.
     ModifiedIncompleteCholesky { omega: f64 },
+    /// Two-level: IC(0) on the fine level, deflated by a coarse space of aggregates solved
+    /// exactly ([`super::deflation`]). The CG iterations stay at ~20–25 whatever the size (2-D dam
+    /// break, 7k to 110k unknowns), for a coarse solve and a projection in each.
+    TwoLevel,
 }
+
+/// Fewest unknowns from which [`SolverOptions::two_level_above`]'s default switches MIC(0) to
+/// the two-level solver. `python -m mpsflow.bench solver` (2-D dam break, variants round-robin in
+/// one process, whole step two-level / MIC(0)): ×1.12 at 6.7k unknowns, ×1.09 at 13k, ×1.03 at
+/// 27k (break-even within the noise), ×0.47 at 110k.
+pub const DEFAULT_TWO_LEVEL_UNKNOWNS: usize = 30_000;
+
+/// The two-level solver is chosen automatically only for matrices with at most this many entries
+/// per row on average: 2-D stencils (~28). 3-D rows (~120) make the IC(0) factor and the coarse
+/// matrix's assembly cost more than the iterations saved (3-D dam break, 16.8k unknowns: 121 ms
+/// against MIC(0)'s 78 ms per solve).
+pub const TWO_LEVEL_MAX_ROW: usize = 60;
 
 /// Implementation of the CG iteration (the same method and stopping rule; the choice is for the
 /// benchmark's before/after).
@@ -45,6 +62,23 @@ pub struct SolverOptions {
     /// IC(0) always factors all of `A`.
     pub mic_couplings: usize,
     pub kernel: CgKernel,
+    /// With MIC(0), switch to [`Preconditioner::TwoLevel`] for systems of at least this many
+    /// unknowns whose rows are short ([`TWO_LEVEL_MAX_ROW`]); `None`: never.
+    pub two_level_above: Option<usize>,
+}
+
+impl SolverOptions {
+    /// The preconditioner used for `a`: [`SolverOptions::preconditioner`], or the two-level one
+    /// where [`SolverOptions::two_level_above`] asks for it.
+    pub fn effective_preconditioner(&self, a: &SymmetricCsr) -> Preconditioner {
+        let n = a.nrows();
+        match (self.preconditioner, self.two_level_above) {
+            (Preconditioner::ModifiedIncompleteCholesky { .. }, Some(min)) if self.kernel == CgKernel::Fused && n >= min && a.nnz() <= TWO_LEVEL_MAX_ROW * n => {
+                Preconditioner::TwoLevel
+            }
+            (p, _) => p,
+        }
+    }
 }
 
 impl Default for SolverOptions {
@@ -55,6 +89,7 @@ impl Default for SolverOptions {
             max_iterations: 2000,
             mic_couplings: 32,
             kernel: CgKernel::Fused,
+            two_level_above: Some(DEFAULT_TWO_LEVEL_UNKNOWNS),
         }
     }
 }
@@ -150,11 +185,48 @@ impl FusedPrecond for IncompleteCholesky<f32> {
 pub struct Workspace {
     factor: Option<IncompleteCholesky<f32>>,
     vectors: [Vec<f64>; 4],
+    deflation: Deflation,
 }
 
 /// Preconditioned CG (Hestenes–Stiefel with the Polak form of β), stopping when the updated
 /// residual satisfies `‖r‖ < rel_tolerance ‖b‖` — faer's rule. Returns the iterations.
-fn fused_cg(a: &SymmetricCsr, b: &[f64], x: &mut [f64], m: &impl FusedPrecond, options: &SolverOptions, parallel: bool, vectors: &mut [Vec<f64>; 4]) -> Result<usize, CgError<f64>> {
+///
+/// With `deflation` it solves the deflated system `P A x̂ = P b` from the `x` given and returns
+/// `x = x̂ + Z E⁻¹ Zᵀ (b − A x̂)`, whose residual is the one the stopping rule read.
+#[allow(clippy::too_many_arguments)]
+fn fused_cg(
+    a: &SymmetricCsr,
+    b: &[f64],
+    x: &mut [f64],
+    m: &impl FusedPrecond,
+    options: &SolverOptions,
+    parallel: bool,
+    vectors: &mut [Vec<f64>; 4],
+    mut deflation: Option<&mut Deflation>,
+) -> Result<usize, CgError<f64>> {
+    let result = fused_cg_iterations(a, b, x, m, options, parallel, vectors, deflation.as_deref_mut());
+    if let Some(d) = deflation {
+        let r = &mut vectors[0];
+        a.multiply(x, r, parallel);
+        for (ri, bi) in r.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        d.correct(x, r);
+    }
+    result
+}
+
+#[allow(clippy::too_many_arguments)]
+fn fused_cg_iterations(
+    a: &SymmetricCsr,
+    b: &[f64],
+    x: &mut [f64],
+    m: &impl FusedPrecond,
+    options: &SolverOptions,
+    parallel: bool,
+    vectors: &mut [Vec<f64>; 4],
+    mut deflation: Option<&mut Deflation>,
+) -> Result<usize, CgError<f64>> {
     let n = b.len();
     let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     if b_norm == 0.0 {
@@ -170,11 +242,13 @@ fn fused_cg(a: &SymmetricCsr, b: &[f64], x: &mut [f64], m: &impl FusedPrecond, o
     let [r, z, p, q] = vectors;
     let (r, z, p, q) = (&mut r[..], &mut z[..], &mut p[..], &mut q[..]);
     a.multiply(x, r, parallel);
-    let mut rr = 0.0;
     for (ri, bi) in r.iter_mut().zip(b) {
         *ri = bi - *ri;
-        rr += *ri * *ri;
     }
+    if let Some(d) = deflation.as_deref_mut() {
+        d.project_dot(r, z);
+    }
+    let mut rr = r.iter().map(|v| v * v).sum::<f64>();
     if rr.sqrt() < threshold {
         return Ok(0);
     }
@@ -183,7 +257,13 @@ fn fused_cg(a: &SymmetricCsr, b: &[f64], x: &mut [f64], m: &impl FusedPrecond, o
         return Err(CgError::NonPositiveDefinitePreconditioner);
     }
     for iteration in 0..options.max_iterations {
-        let pq = a.multiply_dot(p, q, parallel);
+        let pq = match deflation.as_deref_mut() {
+            None => a.multiply_dot(p, q, parallel),
+            Some(d) => {
+                a.multiply(p, q, parallel);
+                d.project_dot(q, p)
+            }
+        };
         if !(pq > 0.0) {
             return Err(CgError::NonPositiveDefiniteOperator);
         }
@@ -243,15 +323,27 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
         let mut buffer = MemBuffer::new(conjugate_gradient_scratch(&precond, op, 1, Par::Seq));
         conjugate_gradient(out, &precond, op, rhs, params, |_| {}, Par::Seq, MemStack::new(&mut buffer)).map(|info| info.iter_count)
     }
-    let result = match (options.kernel, options.preconditioner) {
+    let preconditioner = options.effective_preconditioner(a);
+    let mut deflation = None;
+    if preconditioner == Preconditioner::TwoLevel {
+        if options.kernel == CgKernel::Faer {
+            return Err("the two-level preconditioner needs the fused CG kernel".into());
+        }
+        workspace.deflation.rebuild(a)?;
+        deflation = Some(&mut workspace.deflation);
+    }
+    let result = match (options.kernel, preconditioner) {
         (CgKernel::Faer, Preconditioner::Jacobi) => run(Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), op, x, b, params),
         (CgKernel::Faer, Preconditioner::IncompleteCholesky) => run(IncompleteCholesky::<f32>::new(a, 0.0), op, x, b, params),
         (CgKernel::Faer, Preconditioner::ModifiedIncompleteCholesky { omega }) => run(IncompleteCholesky::<f32>::with_couplings(a, omega, options.mic_couplings), op, x, b, params),
-        (CgKernel::Fused, Preconditioner::Jacobi) => fused_cg(a, b, x, &Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), options, parallel, &mut workspace.vectors),
+        (CgKernel::Faer, Preconditioner::TwoLevel) => unreachable!("refused above"),
+        (CgKernel::Fused, Preconditioner::Jacobi) => fused_cg(a, b, x, &Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), options, parallel, &mut workspace.vectors, None),
         (CgKernel::Fused, preconditioner) => {
             // IC(0) factors all of A (no coupling budget), as `IncompleteCholesky::new`
             let (omega, couplings) = match preconditioner {
                 Preconditioner::ModifiedIncompleteCholesky { omega } => (omega, options.mic_couplings),
+                // IC(0) within the coupling budget (2-D rows are kept whole)
+                Preconditioner::TwoLevel => (0.0, options.mic_couplings),
                 _ => (0.0, 0),
             };
             let factor = match &mut workspace.factor {
@@ -261,7 +353,7 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
                 }
                 none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
             };
-            fused_cg(a, b, x, factor, options, parallel, &mut workspace.vectors)
+            fused_cg(a, b, x, factor, options, parallel, &mut workspace.vectors, deflation)
         }
     };
     // faer reports the initial residual on non-convergence (0.24.4): measure it ourselves
@@ -306,7 +398,9 @@ mod tests {
         let exact = a.to_faer().sp_cholesky(Side::Lower).expect("SPD").solve(faer::col::ColRef::from_slice(&b));
         for (kernel, preconditioner) in [CgKernel::Faer, CgKernel::Fused].into_iter().flat_map(|k| {
             [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }].map(|p| (k, p))
-        }) {
+        })
+        .chain([(CgKernel::Fused, Preconditioner::TwoLevel)])
+        {
             let options = SolverOptions { preconditioner, kernel, rel_tolerance: 1e-10, max_iterations: 5000, ..Default::default() };
             let mut x = vec![0.0; b.len()];
             let stats = solve(&a, &b, &mut x, &options, false).expect("converges");
@@ -333,7 +427,7 @@ mod tests {
         let scale = exact.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut iterations = vec![];
         for mic_couplings in [0, 32] {
-            for preconditioner in [Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }] {
+            for preconditioner in [Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }, Preconditioner::TwoLevel] {
                 let options = SolverOptions { preconditioner, rel_tolerance: 1e-10, max_iterations: 5000, mic_couplings, ..Default::default() };
                 let mut x = vec![0.0; b.len()];
                 let stats = solve(&a, &b, &mut x, &options, false).expect("converges");
@@ -344,9 +438,20 @@ mod tests {
             }
         }
         // IC(0) ignores the budget; MIC(0) on the lumped matrix needs more iterations, not many more
-        assert_eq!(iterations[0], iterations[2]);
-        assert!(iterations[3] >= iterations[1] && iterations[3] <= 3 * iterations[1], "{iterations:?}");
-        println!("3-D, {} unknowns: IC(0) {}, MIC(0) {}, MIC(0) with 32 couplings {}", b.len(), iterations[0], iterations[1], iterations[3]);
+        assert_eq!(iterations[0], iterations[3]);
+        assert!(iterations[4] >= iterations[1] && iterations[4] <= 3 * iterations[1], "{iterations:?}");
+        // the two-level solver needs fewer iterations than IC(0) alone, and with the coupling
+        // budget (its fine level is then IC(0) of the lumped matrix) fewer than MIC(0)
+        assert!(iterations[2] < iterations[0] && iterations[5] < iterations[4], "{iterations:?}");
+        println!(
+            "3-D, {} unknowns: IC(0) {}, MIC(0) {}, two-level {}; with 32 couplings: MIC(0) {}, two-level {}",
+            b.len(),
+            iterations[0],
+            iterations[1],
+            iterations[2],
+            iterations[4],
+            iterations[5]
+        );
     }
 
     /// The fused CG is faer's method with the same stopping rule: the same iterations (to one, for
@@ -395,6 +500,9 @@ mod tests {
             (&a, &b, Preconditioner::IncompleteCholesky),
             (&a3, &b3, Preconditioner::Jacobi),
             (&a, &b, Preconditioner::ModifiedIncompleteCholesky { omega: 0.9 }),
+            (&a, &b, Preconditioner::TwoLevel),
+            (&a3, &b3, Preconditioner::TwoLevel),
+            (&a, &b, Preconditioner::TwoLevel),
         ] {
             let options = SolverOptions { preconditioner, max_iterations: 5000, ..Default::default() };
             let (mut x1, mut x2) = (vec![0.0; b.len()], vec![0.0; b.len()]);
@@ -420,6 +528,75 @@ mod tests {
             assert!(mic0 < ic0, "MIC(0) {mic0} vs IC(0) {ic0} iterations");
             println!("compressibility {compressibility:e}: Jacobi {jacobi}, IC(0) {ic0}, MIC(0) {mic0} iterations for {} unknowns", b.len());
         }
+    }
+
+    /// The point of the two-level solver: its iterations grow far more slowly with the system's
+    /// size than MIC(0)'s, which grow as about N^0.27 (the first step of the dam break at three
+    /// spacings, 1.7k to 27k unknowns).
+    #[test]
+    fn two_level_iterations_barely_grow_with_the_size() {
+        let mut rows = vec![];
+        for l0 in [0.005, 0.0025, 0.00125] {
+            let eq = first_step(&dam_break_2d(l0, 4), 0.45e-9);
+            let iterations = |preconditioner| {
+                let mut x = vec![0.0; eq.rhs.len()];
+                let options = SolverOptions { preconditioner, rel_tolerance: 1e-8, two_level_above: None, ..Default::default() };
+                let stats = solve(&eq.matrix, &eq.rhs, &mut x, &options, false).expect("converges");
+                assert!(stats.relative_residual <= 1e-8 * 1.5, "{stats:?}");
+                stats.iterations
+            };
+            rows.push((eq.rhs.len(), iterations(Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }), iterations(Preconditioner::TwoLevel)));
+        }
+        println!("unknowns, MIC(0), two-level iterations: {rows:?}");
+        let growth = |k: usize, a: usize, b: usize| [rows[b].1, rows[b].2][k] as f64 / [rows[a].1, rows[a].2][k] as f64;
+        // 16× the unknowns: MIC(0) needs 2.1× the iterations (21 → 45, N^0.27), the two-level
+        // solver 1.4× (17 → 24, N^0.12; the smallest system has few aggregates); the bounds lie
+        // between the two behaviours
+        assert!(growth(0, 0, 2) >= 1.8, "{rows:?}");
+        assert!(growth(1, 0, 2) <= 1.6, "{rows:?}");
+        // over the last 4×: MIC(0) 1.55× (29 → 45), two-level 1.09× (22 → 24)
+        assert!(growth(0, 1, 2) >= 1.35 && growth(1, 1, 2) <= 1.2, "{rows:?}");
+        assert!(rows.iter().all(|r| r.2 < r.1), "{rows:?}");
+    }
+
+    /// A symmetric banded matrix of `n` rows, `2 reach + 1` entries per row (the switch reads
+    /// only the size and the row length).
+    fn band(n: usize, reach: usize) -> SymmetricCsr {
+        let (mut ptr, mut idx, mut val) = (vec![0], vec![], vec![]);
+        for i in 0..n {
+            for j in i.saturating_sub(reach)..(i + reach + 1).min(n) {
+                idx.push(j as u32);
+                val.push(if i == j { 2.0 * reach as f64 + 1.0 } else { -1.0 });
+            }
+            ptr.push(idx.len());
+        }
+        SymmetricCsr::from_parts(n, ptr, idx, val)
+    }
+
+    #[test]
+    fn the_default_switches_to_two_level_for_large_2d_systems_only() {
+        let options = SolverOptions::default();
+        let mic0 = options.preconditioner;
+        // 2-D rows hold ~28 entries
+        assert_eq!(options.effective_preconditioner(&band(DEFAULT_TWO_LEVEL_UNKNOWNS - 1, 14)), mic0);
+        let large = band(DEFAULT_TWO_LEVEL_UNKNOWNS, 14);
+        assert_eq!(options.effective_preconditioner(&large), Preconditioner::TwoLevel);
+        // not with faer's CG, not when switched off, not for other preconditioners
+        for other in [
+            SolverOptions { kernel: CgKernel::Faer, ..options },
+            SolverOptions { two_level_above: None, ..options },
+            SolverOptions { preconditioner: Preconditioner::IncompleteCholesky, ..options },
+        ] {
+            assert_eq!(other.effective_preconditioner(&large), other.preconditioner);
+        }
+        // nor for 3-D rows (~90 entries in this 3-D dam break), whatever the size
+        let (a3, _) = real_ppe_3d();
+        assert_eq!(SolverOptions { two_level_above: Some(1), ..options }.effective_preconditioner(&a3), mic0);
+        // the faer kernel refuses the two-level preconditioner when it is asked for by name
+        let (a, b) = real_ppe(0.45e-9);
+        let mut x = vec![0.0; b.len()];
+        let err = solve(&a, &b, &mut x, &SolverOptions { preconditioner: Preconditioner::TwoLevel, kernel: CgKernel::Faer, ..options }, false).unwrap_err();
+        assert!(err.contains("fused"), "{err}");
     }
 
     #[test]
