@@ -272,7 +272,7 @@ VALID = {
     "gradient": st.sampled_from(["own", "min"]),
     "gradient_correction": st.booleans(),
     "pressure_model": st.sampled_from(["laplacian", "constraint"]),
-    "preconditioner": st.sampled_from(["mic0", "ic0", "jacobi"]),
+    "preconditioner": st.sampled_from(["auto", "mic0", "two_level", "ic0", "jacobi"]),
     "cg_kernel": st.sampled_from(["fused", "faer"]),
     "resistance": st.sampled_from(["explicit", "semi_implicit"]),
     "porous_pressure": st.sampled_from(["local", "harmonic"]),

@@ -8,11 +8,13 @@
 wall time, as one knob changes (time step, spacing, Laplacian radius, CG tolerance,
 preconditioner). It writes ``bench-accuracy.md``.
 
-``engine`` times the 2-D dam break at l0 = 0.01, 0.005, 0.0025, 0.00125 m and a 3-D dam break on 1
-and 2 threads: particles, steps/s, particle-steps/s, share of time per phase, CG iterations per
-step and peak memory. Each case runs in its own process (so its peak memory is its own), for the
-first ``--steps`` steps after release (CG to a relative tolerance of 1e-8, MIC(0)). It prints a
-Markdown table and writes it to ``--out`` (default ``bench-engine.md``).
+``engine`` times the 2-D dam break at l0 = 0.01, 0.005, 0.0025, 0.00125, 0.000625 m (1k to 119k
+particles) and the 3-D dam break (0.05 m deep) at l0 = 0.01 and 0.005 m, on 1 and 2 threads:
+particles, steps/s, particle-steps/s, share of time per phase, CG iterations per step and peak
+memory. Each case runs in its own process (so its peak memory is its own), for the first
+``--steps`` steps after release (CG to a relative tolerance of 1e-8, the default preconditioner:
+MIC(0), and the two-level solver from 30,000 unknowns in 2-D). It prints a Markdown table and
+writes it to ``--out`` (default ``bench-engine.md``).
 """
 
 from __future__ import annotations
@@ -60,14 +62,16 @@ def run_case(dim: int, spacing: float, threads: int, steps: int, options: dict |
 
 
 def engine(quick: bool, steps: int, out: str, options: str = "{}") -> list[dict]:
-    cases = [(2, 0.01), (2, 0.005), (2, 0.0025), (2, 0.00125), (3, 0.01)]
+    cases = [(2, 0.01), (2, 0.005), (2, 0.0025), (2, 0.00125), (2, 0.000625), (3, 0.01), (3, 0.005)]
     if quick:
         cases = cases[:3]
     rows = []
     for dim, spacing in cases:
         for threads in (1, 2):
             cmd = [sys.executable, "-m", "mpsflow.bench", "_case", str(dim), str(spacing), str(threads), str(steps), options]
-            env = dict(os.environ, RAYON_NUM_THREADS=str(threads))
+            # numpy's OpenBLAS threads spin after each call (1.6-3.9 % of the samples of a profiled
+            # run, on the core a second thread of ours needs): one BLAS thread
+            env = dict(os.environ, RAYON_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
             res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
             row = json.loads(res.stdout.strip().splitlines()[-1])
             rows.append(row)
@@ -247,16 +251,16 @@ def effects(quick: bool, steps: int, out: str) -> list[dict]:
 
 
 SOLVER_VARIANTS = {
-    "before: faer's CG": {"cg_kernel": "faer"},
-    "fused CG (default)": {},
+    "MIC(0)": {"preconditioner": "mic0"},
+    "two-level (IC(0) + deflation)": {"preconditioner": "two_level"},
 }
 """Variants of :func:`solver`: the name and the ``Simulation`` options that differ from the defaults."""
 
 
 def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
-    """Pressure-solver variants (:data:`SOLVER_VARIANTS`) on the 2-D dam break (l0 = 0.0025 and
-    0.00125 m) and the 3-D one (l0 = 0.01 m, 0.05 m deep; ``--quick``: 2-D 0.0025 only), one
-    thread, CG to 1e-8. All variants of a case live in one process and are stepped round-robin, ``repeats`` rounds of ``steps`` steps each (every
+    """Pressure-solver variants (:data:`SOLVER_VARIANTS`) on the 2-D dam break (l0 = 0.0025,
+    0.00177, 0.00125 and 0.000625 m) and the 3-D one (l0 = 0.005 m, 0.05 m deep; ``--quick``:
+    2-D 0.0025 and 0.00125 only), one thread, CG to 1e-8. All variants of a case live in one process and are stepped round-robin, ``repeats`` rounds of ``steps`` steps each (every
     round the same stretch of the flow for all of them), so the machine's noise hits them alike;
     the table gives the median over the rounds of the time per step and of the solve's time per
     step, their ratios to the first variant (before), and the CG iterations per step."""
@@ -264,13 +268,15 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
 
     import mpsflow as mf
 
-    cases = [(2, 0.0025)] if quick else [(2, 0.0025), (2, 0.00125), (3, 0.01)]
+    cases = [(2, 0.0025), (2, 0.00125)] if quick else [(2, 0.0025), (2, 0.00177), (2, 0.00125), (2, 0.000625), (3, 0.005)]
     rows = []
     for dim, spacing in cases:
         sims = {name: mf.cases.dam_break(spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, threads=1, cg_tolerance=1e-8, **opts)
                 for name, opts in SOLVER_VARIANTS.items()}
         for sim in sims.values():
             sim.step(2)
+        # the same work per round whatever the size: `steps` at 9k particles, fewer above (≥ 10)
+        case_steps = max(10, round(steps * 9000 / len(next(iter(sims.values())).positions)))
         wall: dict[str, list[float]] = {k: [] for k in sims}
         solve: dict[str, list[float]] = {k: [] for k in sims}
         iterations: dict[str, list[float]] = {k: [] for k in sims}
@@ -278,11 +284,11 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
             for name, sim in sims.items():
                 before = sim.phase_times
                 start = time.perf_counter()
-                sim.step(steps)
-                wall[name].append((time.perf_counter() - start) / steps)
+                sim.step(case_steps)
+                wall[name].append((time.perf_counter() - start) / case_steps)
                 after = sim.phase_times
-                solve[name].append((after["solve"] - before["solve"]) / steps)
-                iterations[name].append((after["cg_iterations"] - before["cg_iterations"]) / steps)
+                solve[name].append((after["solve"] - before["solve"]) / case_steps)
+                iterations[name].append((after["cg_iterations"] - before["cg_iterations"]) / case_steps)
         first = next(iter(sims))
         base_wall, base_solve = statistics.median(wall[first]), statistics.median(solve[first])
         for name, sim in sims.items():
@@ -293,7 +299,7 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
             rows.append(row)
             print(f"{dim}-D l0={spacing:<8g} {name:<28} {row['ms_per_step']:8.2f} ms/step (x{row['step_ratio']:.3f}), solve {row['solve_ms_per_step']:7.2f} ms "
                   f"(x{row['solve_ratio']:.3f}), CG {row['cg_per_step']:.1f}/step", flush=True)
-    lines = [f"Dam break, 1 thread, CG to 1e-8; median of {repeats} rounds × {steps} steps, variants round-robin in one process per case", "",
+    lines = [f"Dam break, 1 thread, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case", "",
              "| case | l0 [m] | particles (fluid) | variant | ms/step | ratio | solve ms/step | ratio | solve share | particle-steps/s | CG it/step |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:

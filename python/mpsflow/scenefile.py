@@ -131,7 +131,7 @@ OPTIONS: dict[str, Any] = {
     "clip_negative_pressure": bool, "gradient": ("own", "min"), "gradient_correction": bool,
     "pressure_model": ("laplacian", "constraint"), "laplacian_blend": float, "constraint_weight": ("mps", "smooth"),
     "collision": bool, "shifting": float, "collision_distance": float, "wall_collision_distance": float, "restitution": float,
-    "preconditioner": ("mic0", "ic0", "jacobi"), "mic_omega": float,
+    "preconditioner": ("auto", "mic0", "two_level", "ic0", "jacobi"), "mic_omega": float,
     "cg_tolerance": float, "cg_max_iterations": int, "cg_kernel": ("fused", "faer"),
     "resistance": ("semi_implicit", "explicit"), "porosity_smoothing": bool, "porous_pressure": ("local", "harmonic"), "resistance_gravity": float,
     "speed_limit": float, "max_courant": float, "neighbor_skin": float, "courant": float, "threads": int, "parallel_threshold": int,

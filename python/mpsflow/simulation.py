@@ -75,7 +75,11 @@ class Simulation:
         equation — "harmonic" (default of "standard") solves ∇·((h/Δt)∇p) = b with the harmonic
         mean per pair, continuous in flux across a porosity jump; "local" (the paper's eq. 12,
         default of "paper" and "mps_basic") divides each particle's source by its own factor
-        ``preconditioner`` ("mic0" (default) | "ic0" | "jacobi"), ``mic_omega``, ``cg_tolerance``,
+        ``preconditioner`` ("auto" (default) | "mic0" | "two_level" | "ic0" | "jacobi"): "auto" is
+        MIC(0), and "two_level" from 30,000 unknowns in 2-D; "two_level" is IC(0) with a coarse
+        space of particle aggregates deflated exactly, whose CG iterations do not grow with the
+        size (~20 per step from 7k to 110k unknowns; ``python -m mpsflow.bench solver``);
+        "ic0" is the paper's ICCG. ``mic_omega``, ``cg_tolerance``,
         ``cg_max_iterations``, ``cg_kernel`` ("fused" (default): the engine's own CG loop with
         fused products; "faer": faer's conjugate_gradient — the same method, kept to compare)
         ``speed_limit`` [m/s] (0: 10× the scene's velocity scale), ``max_courant``

@@ -22,7 +22,9 @@ box's discharge against the Dupuit–Forchheimer discharge with a free outfall (
 formula for b = 0; an estimate for b > 0), its middle velocity against the 1-D Forchheimer velocity
 at the run's gradient (an estimate), and both against the finest run of the study.
 
-The engine has no unpreconditioned CG: the preconditioner ladder is Jacobi, IC(0), MIC(0). A run
+The engine has no unpreconditioned CG: the preconditioner ladder is Jacobi, IC(0), MIC(0) and the
+two-level solver (IC(0) with aggregate deflation); the default, "auto", is MIC(0) at the study's
+sizes (below 30,000 unknowns). A run
 that fails its health check (``UnstableError``) or times out is recorded in its row (``status``),
 not raised. While the study runs, each result is appended to ``partial.jsonl`` in the output folder
 (:func:`rows_from_partial` reads an interrupted study back); :func:`read_csv` reads ``study.csv``
@@ -63,7 +65,7 @@ METRICS = {
 }
 """What each case's ``error`` column is."""
 
-ENGINE_DEFAULTS: dict[str, Any] = {"cg_tolerance": 1e-8, "preconditioner": "mic0", "laplacian_radius": 3.1, "source_term": "number_density"}
+ENGINE_DEFAULTS: dict[str, Any] = {"cg_tolerance": 1e-8, "preconditioner": "auto", "laplacian_radius": 3.1, "source_term": "number_density"}
 """The Simulation defaults (formulation "standard") of the knobs the study turns."""
 
 # defaults of the package for each case (case functions and Simulation defaults), the ladders'
@@ -143,7 +145,7 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     add("hydrostatic_tank", "spacing", (0.02, 0.01, 0.005) if quick else (0.02, 0.01, 0.005, 0.0025))
     add("hydrostatic_tank", "source_term", ("number_density", "mixed"))
     add("hydrostatic_tank", "cg_tolerance", (1e-3, 1e-6, 1e-8) if quick else (1e-3, 1e-4, 1e-6, 1e-8, 1e-10))
-    add("hydrostatic_tank", "preconditioner", ("jacobi", "ic0", "mic0"))
+    add("hydrostatic_tank", "preconditioner", ("jacobi", "ic0", "mic0", "two_level"))
     add("hydrostatic_tank", "laplacian_radius", (2.1, 3.1))
     if not quick:
         add("hydrostatic_tank", "dt", (2e-3, 1e-3, 5e-4))
@@ -151,7 +153,7 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     add("dam_break", "spacing", (0.02, 0.01, 0.005, 0.0025) if quick else (0.02, 0.01, 0.005, 0.0025, 0.00125))
     add("dam_break", "courant", (0.1, 0.2, 0.4) if quick else (0.05, 0.1, 0.2, 0.3, 0.4))
     add("dam_break", "cg_tolerance", (1e-3, 1e-4, 1e-6, 1e-8, 1e-10) if not quick else (1e-3, 1e-4, 1e-6, 1e-8))
-    add("dam_break", "preconditioner", ("jacobi", "ic0", "mic0"))
+    add("dam_break", "preconditioner", ("jacobi", "ic0", "mic0", "two_level"))
     add("dam_break", "laplacian_radius", (2.1, 3.1))
     add("dam_break", "source_term", ("number_density", "mixed"))
     # seepage box
