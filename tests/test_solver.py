@@ -54,3 +54,24 @@ def test_an_unknown_preconditioner_names_the_choices():
     with pytest.raises(mf.InvalidParameterError, match="two_level") as info:
         mf.cases.dam_break(spacing=0.02, preconditioner="amg")
     assert "preconditioner" in str(info.value) and "amg" in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        # a porous zone (the divergence-form equation's harmonic-mean coefficients)
+        lambda pc: mf.cases.porous_dam_break(spacing=0.01, cg_tolerance=1e-10, preconditioner=pc),
+        # the constraint pressure's matrix (J H Jᵀ blended with eq. 12: two-hop couplings)
+        lambda pc: mf.cases.dam_break(spacing=0.01, cg_tolerance=1e-10, preconditioner=pc, pressure_model="constraint"),
+    ],
+    ids=["porous_dam_break", "constraint_pressure"],
+)
+def test_two_level_gives_the_same_flow_in_other_systems(make):
+    # the same bounds as above, for the other pressure matrices the engine assembles
+    ref, other = make("ic0"), make("two_level")
+    ref.step(100)
+    other.step(100)
+    dp = np.abs(other.pressure - ref.pressure).max() / np.abs(ref.pressure).max()
+    dx = np.abs(other.positions - ref.positions).max() / 0.01
+    assert dp < 1e-6, dp
+    assert dx < 1e-7, dx

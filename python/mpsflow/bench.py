@@ -12,8 +12,9 @@ preconditioner). It writes ``bench-accuracy.md``.
 particles) and the 3-D dam break (0.05 m deep) at l0 = 0.01 and 0.005 m, on 1 and 2 threads:
 particles, steps/s, particle-steps/s, share of time per phase, CG iterations per step and peak
 memory. Each case runs in its own process (so its peak memory is its own), for the first
-``--steps`` steps after release (CG to a relative tolerance of 1e-8, the default preconditioner:
-MIC(0), and the two-level solver from 30,000 unknowns in 2-D). It prints a Markdown table and
+``--steps`` steps after release, ``--repeats`` runs of each, the run of median speed kept (CG to a
+relative tolerance of 1e-8, the default preconditioner:
+MIC(0), and the two-level solver from 15,000 unknowns in 2-D). It prints a Markdown table and
 writes it to ``--out`` (default ``bench-engine.md``).
 """
 
@@ -61,7 +62,7 @@ def run_case(dim: int, spacing: float, threads: int, steps: int, options: dict |
     }
 
 
-def engine(quick: bool, steps: int, out: str, options: str = "{}") -> list[dict]:
+def engine(quick: bool, steps: int, out: str, options: str = "{}", repeats: int = 3) -> list[dict]:
     cases = [(2, 0.01), (2, 0.005), (2, 0.0025), (2, 0.00125), (2, 0.000625), (3, 0.01), (3, 0.005)]
     if quick:
         cases = cases[:3]
@@ -72,8 +73,10 @@ def engine(quick: bool, steps: int, out: str, options: str = "{}") -> list[dict]
             # numpy's OpenBLAS threads spin after each call (1.6-3.9 % of the samples of a profiled
             # run, on the core a second thread of ours needs): one BLAS thread
             env = dict(os.environ, RAYON_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
-            res = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
-            row = json.loads(res.stdout.strip().splitlines()[-1])
+            # the shared machine's noise moves one run by up to ±30 %: the run of median speed
+            runs = [json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout.strip().splitlines()[-1]) for _ in range(repeats)]
+            row = sorted(runs, key=lambda r: r["steps_per_s"])[len(runs) // 2]
+            row["runs"] = len(runs)
             rows.append(row)
             print(
                 f"{dim}-D l0={spacing:<8g} threads={threads}: {row['particles']:>7} particles, "
@@ -257,13 +260,14 @@ SOLVER_VARIANTS = {
 """Variants of :func:`solver`: the name and the ``Simulation`` options that differ from the defaults."""
 
 
-def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
+def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
     """Pressure-solver variants (:data:`SOLVER_VARIANTS`) on the 2-D dam break (l0 = 0.0025,
     0.00177, 0.00125 and 0.000625 m) and the 3-D one (l0 = 0.005 m, 0.05 m deep; ``--quick``:
     2-D 0.0025 and 0.00125 only), one thread, CG to 1e-8. All variants of a case live in one process and are stepped round-robin, ``repeats`` rounds of ``steps`` steps each (every
     round the same stretch of the flow for all of them), so the machine's noise hits them alike;
-    the table gives the median over the rounds of the time per step and of the solve's time per
-    step, their ratios to the first variant (before), and the CG iterations per step."""
+    the order alternates from round to round. The table gives the median over the rounds of the
+    time per step and of the solve's time per step, the median over the rounds of their ratios to
+    the first variant's in the same round, and the CG iterations per step."""
     import statistics
 
     import mpsflow as mf
@@ -280,8 +284,10 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
         wall: dict[str, list[float]] = {k: [] for k in sims}
         solve: dict[str, list[float]] = {k: [] for k in sims}
         iterations: dict[str, list[float]] = {k: [] for k in sims}
-        for _ in range(repeats):
-            for name, sim in sims.items():
+        order = list(sims.items())
+        for r in range(repeats):
+            # alternate the order, so neither variant always runs first after the other's caches
+            for name, sim in order if r % 2 == 0 else order[::-1]:
                 before = sim.phase_times
                 start = time.perf_counter()
                 sim.step(case_steps)
@@ -290,16 +296,18 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 3) -> list[dict]:
                 solve[name].append((after["solve"] - before["solve"]) / case_steps)
                 iterations[name].append((after["cg_iterations"] - before["cg_iterations"]) / case_steps)
         first = next(iter(sims))
-        base_wall, base_solve = statistics.median(wall[first]), statistics.median(solve[first])
         for name, sim in sims.items():
             w, sv = statistics.median(wall[name]), statistics.median(solve[name])
+            # ratios within each round (the same minute of the machine), then their median
+            step_ratio = statistics.median(a / b for a, b in zip(wall[name], wall[first]))
+            solve_ratio = statistics.median(a / b for a, b in zip(solve[name], solve[first]))
             row = {"dim": dim, "spacing": spacing, "variant": name, "particles": len(sim.positions), "fluid": int(sim.fluid.sum()),
-                   "ms_per_step": 1e3 * w, "solve_ms_per_step": 1e3 * sv, "step_ratio": w / base_wall, "solve_ratio": sv / base_solve,
+                   "ms_per_step": 1e3 * w, "solve_ms_per_step": 1e3 * sv, "step_ratio": step_ratio, "solve_ratio": solve_ratio,
                    "solve_share": sv / w, "particle_steps_per_s": len(sim.positions) / w, "cg_per_step": statistics.mean(iterations[name])}
             rows.append(row)
             print(f"{dim}-D l0={spacing:<8g} {name:<28} {row['ms_per_step']:8.2f} ms/step (x{row['step_ratio']:.3f}), solve {row['solve_ms_per_step']:7.2f} ms "
                   f"(x{row['solve_ratio']:.3f}), CG {row['cg_per_step']:.1f}/step", flush=True)
-    lines = [f"Dam break, 1 thread, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case", "",
+    lines = [f"Dam break, 1 thread, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case, ratios per round", "",
              "| case | l0 [m] | particles (fluid) | variant | ms/step | ratio | solve ms/step | ratio | solve share | particle-steps/s | CG it/step |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -324,13 +332,14 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--quick", action="store_true", help="fewer, coarser cases")
     parser.add_argument("--steps", type=int, default=100, help="steps timed per case (default 100)")
     parser.add_argument("--options", default="{}", help='engine: further Simulation options as JSON, e.g. \'{"cg_kernel": "faer"}\' (the solver before)')
+    parser.add_argument("--repeats", type=int, default=None, help="solver: rounds per case (default 9); engine: runs per case, the median kept (default 3)")
     parser.add_argument("--out", default=None, help="where to write the Markdown table (default bench-WHAT.md)")
     args = parser.parse_args(argv)
     out = args.out or f"bench-{args.what}.md"
     if args.what == "engine":
-        engine(args.quick, args.steps, out, args.options)
+        engine(args.quick, args.steps, out, args.options, args.repeats or 3)
     elif args.what == "solver":
-        solver(args.quick, args.steps, out)
+        solver(args.quick, args.steps, out, args.repeats or 9)
     elif args.what == "effects":
         effects(args.quick, args.steps, out)
     else:

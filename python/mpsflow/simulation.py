@@ -76,7 +76,7 @@ class Simulation:
         mean per pair, continuous in flux across a porosity jump; "local" (the paper's eq. 12,
         default of "paper" and "mps_basic") divides each particle's source by its own factor
         ``preconditioner`` ("auto" (default) | "mic0" | "two_level" | "ic0" | "jacobi"): "auto" is
-        MIC(0), and "two_level" from 30,000 unknowns in 2-D; "two_level" is IC(0) with a coarse
+        MIC(0), and "two_level" from 15,000 unknowns in 2-D; "two_level" is IC(0) with a coarse
         space of particle aggregates deflated exactly, whose CG iterations do not grow with the
         size (~20 per step from 7k to 110k unknowns; ``python -m mpsflow.bench solver``);
         "ic0" is the paper's ICCG. ``mic_omega``, ``cg_tolerance``,

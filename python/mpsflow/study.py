@@ -24,7 +24,7 @@ at the run's gradient (an estimate), and both against the finest run of the stud
 
 The engine has no unpreconditioned CG: the preconditioner ladder is Jacobi, IC(0), MIC(0) and the
 two-level solver (IC(0) with aggregate deflation); the default, "auto", is MIC(0) at the study's
-sizes (below 30,000 unknowns). A run
+sizes (below 15,000 unknowns). A run
 that fails its health check (``UnstableError``) or times out is recorded in its row (``status``),
 not raised. While the study runs, each result is appended to ``partial.jsonl`` in the output folder
 (:func:`rows_from_partial` reads an interrupted study back); :func:`read_csv` reads ``study.csv``

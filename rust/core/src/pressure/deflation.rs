@@ -1,15 +1,15 @@
 //! Deflation of the pressure CG by a coarse space of aggregates: a two-level solver.
 //!
-//! MIC(0) removes the rough part of the error; the smooth part left over converges at a rate set
-//! by the system's size (the CG iterations grow as about N^0.3 in 2-D). Deflation solves for the
-//! smooth part exactly on a coarse space:
+//! An incomplete Cholesky factor removes the rough part of the error; the smooth part left over
+//! converges at a rate set by the system's size (MIC(0)'s CG iterations grow as about N^0.3 in
+//! 2-D). Deflation solves for the smooth part exactly on a coarse space:
 //!
 //! * the unknowns are grouped into aggregates, each a particle with its neighbours in the matrix
 //!   graph (phase 1 of Vaněk, Mandel & Brezina 1996), the rest joining the aggregate they are most
 //!   strongly coupled to (phase 2);
 //! * `Z` holds the aggregates' indicator vectors (piecewise-constant deflation, Nicolaides 1987),
 //!   `E = Zᵀ A Z` is the coarse matrix, factored with faer's sparse Cholesky;
-//! * CG with MIC(0) runs on the deflated system `P A x̂ = P b`, `P = I − A Z E⁻¹ Zᵀ`, and the
+//! * CG preconditioned by IC(0) runs on the deflated system `P A x̂ = P b`, `P = I − A Z E⁻¹ Zᵀ`, and the
 //!   solution is `x = x̂ + Z E⁻¹ Zᵀ (b − A x̂)` ("DEF1" of Tang, Nabben, Vuik & Erlangga 2009,
 //!   J. Sci. Comput. 39, 340).
 //!
@@ -68,6 +68,7 @@ pub struct Deflation {
     /// A coarse vector: `Zᵀ v`, then `E⁻¹ Zᵀ v`.
     coarse: Vec<f64>,
     stack: Buffer,
+    /// Work arrays of the aggregation and of `build_coarse_matrix`.
     scratch: Vec<u32>,
     slot: Vec<u32>,
     owner: Vec<u32>,
@@ -323,19 +324,7 @@ impl Deflation {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// 1-D Dirichlet Laplacian with couplings to the `reach` nearest neighbours on each side.
-    fn banded(n: usize, reach: usize) -> SymmetricCsr {
-        let (mut ptr, mut idx, mut val) = (vec![0], Vec::new(), Vec::new());
-        for i in 0..n {
-            for j in i.saturating_sub(reach)..(i + reach + 1).min(n) {
-                idx.push(j as u32);
-                val.push(if i == j { 2.0 * reach as f64 + 0.01 } else { -1.0 });
-            }
-            ptr.push(idx.len());
-        }
-        SymmetricCsr::from_parts(n, ptr, idx, val)
-    }
+    use crate::pressure::matrix::banded;
 
     #[test]
     fn aggregates_are_neighbourhoods_and_cover_every_unknown() {

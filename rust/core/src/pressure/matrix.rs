@@ -333,6 +333,21 @@ pub(crate) unsafe fn sparse_dot<T: Copy + Into<f64>>(indices: &[u32], values: &[
     (s0 + s1) + (s2 + s3)
 }
 
+/// A symmetric banded test matrix: `n` rows, couplings −1 to the `reach` nearest unknowns on each
+/// side, diagonal `2 reach + 0.01` (a 1-D Dirichlet Laplacian, strictly diagonally dominant).
+#[cfg(test)]
+pub(crate) fn banded(n: usize, reach: usize) -> SymmetricCsr {
+    let (mut ptr, mut idx, mut val) = (vec![0], Vec::new(), Vec::new());
+    for i in 0..n {
+        for j in i.saturating_sub(reach)..(i + reach + 1).min(n) {
+            idx.push(j as u32);
+            val.push(if i == j { 2.0 * reach as f64 + 0.01 } else { -1.0 });
+        }
+        ptr.push(idx.len());
+    }
+    SymmetricCsr::from_parts(n, ptr, idx, val)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -25,15 +25,15 @@ pub enum Preconditioner {
 }
 
 /// Fewest unknowns from which [`SolverOptions::two_level_above`]'s default switches MIC(0) to
-/// the two-level solver. `python -m mpsflow.bench solver` (2-D dam break, variants round-robin in
-/// one process, whole step two-level / MIC(0)): ×1.12 at 6.7k unknowns, ×1.09 at 13k, ×1.03 at
-/// 27k (break-even within the noise), ×0.47 at 110k.
-pub const DEFAULT_TWO_LEVEL_UNKNOWNS: usize = 30_000;
+/// the two-level solver: where the whole step breaks even. `python -m mpsflow.bench solver` (2-D
+/// dam break, both stepped in one process in alternating order, median of 9 paired rounds):
+/// two-level / MIC(0) 1.00 at 6.7k unknowns, 0.98 at 13k, 0.88 at 27k, 0.54 at 110k.
+pub const DEFAULT_TWO_LEVEL_UNKNOWNS: usize = 15_000;
 
 /// The two-level solver is chosen automatically only for matrices with at most this many entries
-/// per row on average: 2-D stencils (~28). 3-D rows (~120) make the IC(0) factor and the coarse
-/// matrix's assembly cost more than the iterations saved (3-D dam break, 16.8k unknowns: 121 ms
-/// against MIC(0)'s 78 ms per solve).
+/// per row on average: 2-D stencils (~28). With 3-D rows (~90–120) the IC(0) factor and the coarse
+/// matrix's assembly eat what the fewer iterations save (3-D dam break, 16.8k unknowns: the step
+/// ×0.98 and ×1.10 in two runs of `python -m mpsflow.bench solver`).
 pub const TWO_LEVEL_MAX_ROW: usize = 60;
 
 /// Implementation of the CG iteration (the same method and stopping rule; the choice is for the
@@ -191,33 +191,10 @@ pub struct Workspace {
 /// Preconditioned CG (Hestenes–Stiefel with the Polak form of β), stopping when the updated
 /// residual satisfies `‖r‖ < rel_tolerance ‖b‖` — faer's rule. Returns the iterations.
 ///
-/// With `deflation` it solves the deflated system `P A x̂ = P b` from the `x` given and returns
-/// `x = x̂ + Z E⁻¹ Zᵀ (b − A x̂)`, whose residual is the one the stopping rule read.
+/// With `deflation` it iterates on the deflated system `P A x̂ = P b` from the `x` given; the
+/// caller then turns `x̂` into the solution ([`Deflation::correct`]).
 #[allow(clippy::too_many_arguments)]
 fn fused_cg(
-    a: &SymmetricCsr,
-    b: &[f64],
-    x: &mut [f64],
-    m: &impl FusedPrecond,
-    options: &SolverOptions,
-    parallel: bool,
-    vectors: &mut [Vec<f64>; 4],
-    mut deflation: Option<&mut Deflation>,
-) -> Result<usize, CgError<f64>> {
-    let result = fused_cg_iterations(a, b, x, m, options, parallel, vectors, deflation.as_deref_mut());
-    if let Some(d) = deflation {
-        let r = &mut vectors[0];
-        a.multiply(x, r, parallel);
-        for (ri, bi) in r.iter_mut().zip(b) {
-            *ri = bi - *ri;
-        }
-        d.correct(x, r);
-    }
-    result
-}
-
-#[allow(clippy::too_many_arguments)]
-fn fused_cg_iterations(
     a: &SymmetricCsr,
     b: &[f64],
     x: &mut [f64],
@@ -324,13 +301,12 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
         conjugate_gradient(out, &precond, op, rhs, params, |_| {}, Par::Seq, MemStack::new(&mut buffer)).map(|info| info.iter_count)
     }
     let preconditioner = options.effective_preconditioner(a);
-    let mut deflation = None;
-    if preconditioner == Preconditioner::TwoLevel {
+    let two_level = preconditioner == Preconditioner::TwoLevel;
+    if two_level {
         if options.kernel == CgKernel::Faer {
             return Err("the two-level preconditioner needs the fused CG kernel".into());
         }
         workspace.deflation.rebuild(a)?;
-        deflation = Some(&mut workspace.deflation);
     }
     let result = match (options.kernel, preconditioner) {
         (CgKernel::Faer, Preconditioner::Jacobi) => run(Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), op, x, b, params),
@@ -353,13 +329,21 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
                 }
                 none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
             };
-            fused_cg(a, b, x, factor, options, parallel, &mut workspace.vectors, deflation)
+            fused_cg(a, b, x, factor, options, parallel, &mut workspace.vectors, two_level.then_some(&mut workspace.deflation))
         }
     };
-    // faer reports the initial residual on non-convergence (0.24.4): measure it ourselves
     let ax = &mut workspace.vectors[0];
     ax.clear();
     ax.resize(n, 0.0);
+    if two_level {
+        // the deflated solution x̂ → x = x̂ + Z E⁻¹ Zᵀ (b − A x̂)
+        a.multiply(x, ax, parallel);
+        for (ri, bi) in ax.iter_mut().zip(b) {
+            *ri = bi - *ri;
+        }
+        workspace.deflation.correct(x, ax);
+    }
+    // faer reports the initial residual on non-convergence (0.24.4): measure it ourselves
     a.multiply(x, ax, parallel);
     let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     let r_norm = b.iter().zip(ax.iter()).map(|(bi, ai)| (bi - ai).powi(2)).sum::<f64>().sqrt();
@@ -382,6 +366,7 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
 mod tests {
     use super::*;
     use crate::pressure::examples::first_step;
+    use crate::pressure::matrix::banded;
     use crate::scene::examples::{dam_break_2d, dam_break_3d};
     use faer::Side;
     use faer::prelude::Solve;
@@ -559,27 +544,13 @@ mod tests {
         assert!(rows.iter().all(|r| r.2 < r.1), "{rows:?}");
     }
 
-    /// A symmetric banded matrix of `n` rows, `2 reach + 1` entries per row (the switch reads
-    /// only the size and the row length).
-    fn band(n: usize, reach: usize) -> SymmetricCsr {
-        let (mut ptr, mut idx, mut val) = (vec![0], vec![], vec![]);
-        for i in 0..n {
-            for j in i.saturating_sub(reach)..(i + reach + 1).min(n) {
-                idx.push(j as u32);
-                val.push(if i == j { 2.0 * reach as f64 + 1.0 } else { -1.0 });
-            }
-            ptr.push(idx.len());
-        }
-        SymmetricCsr::from_parts(n, ptr, idx, val)
-    }
-
     #[test]
     fn the_default_switches_to_two_level_for_large_2d_systems_only() {
         let options = SolverOptions::default();
         let mic0 = options.preconditioner;
         // 2-D rows hold ~28 entries
-        assert_eq!(options.effective_preconditioner(&band(DEFAULT_TWO_LEVEL_UNKNOWNS - 1, 14)), mic0);
-        let large = band(DEFAULT_TWO_LEVEL_UNKNOWNS, 14);
+        assert_eq!(options.effective_preconditioner(&banded(DEFAULT_TWO_LEVEL_UNKNOWNS - 1, 14)), mic0);
+        let large = banded(DEFAULT_TWO_LEVEL_UNKNOWNS, 14);
         assert_eq!(options.effective_preconditioner(&large), Preconditioner::TwoLevel);
         // not with faer's CG, not when switched off, not for other preconditioners
         for other in [
