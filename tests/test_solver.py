@@ -75,3 +75,19 @@ def test_two_level_gives_the_same_flow_in_other_systems(make):
     dx = np.abs(other.positions - ref.positions).max() / 0.01
     assert dp < 1e-6, dp
     assert dx < 1e-7, dx
+
+
+def test_two_threads_run_in_parallel_and_give_the_same_flow():
+    # 9k particles, above the default parallel_threshold (4000): with threads=2 every step runs
+    # its loops on the pool, and the results are bit for bit those of one thread (the loops are
+    # per particle, the dot products summed per chunk in order)
+    one = mf.cases.dam_break(spacing=0.0025, threads=1)
+    two = mf.cases.dam_break(spacing=0.0025, threads=2)
+    small = mf.cases.dam_break(spacing=0.01, threads=2)  # 1k particles: below the threshold
+    for sim in (one, two, small):
+        sim.step(20)
+    assert one.phase_times["parallel_steps"] == 0
+    assert two.phase_times["parallel_steps"] == 20
+    assert small.phase_times["parallel_steps"] == 0
+    assert np.array_equal(one.positions, two.positions)
+    assert np.array_equal(one.pressure, two.pressure)

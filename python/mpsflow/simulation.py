@@ -243,7 +243,10 @@ class Simulation:
 
     @property
     def phase_times(self) -> dict[str, float]:
-        """Seconds spent so far in neighbour search, explicit terms, assembly, solve, correction."""
+        """Seconds spent so far in neighbour search, explicit terms, assembly, solve, correction;
+        also the counts ``extra_neighbor_searches``, ``cg_iterations`` and ``parallel_steps`` (the
+        steps whose loops ran on more than one thread: with ``threads`` > 1, those of at least
+        ``parallel_threshold`` particles)."""
         return self._engine.phase_times
 
     # --- stepping ------------------------------------------------------------------------

@@ -84,6 +84,8 @@ pub struct Simulation<const D: usize> {
     step_end: f64,
     extra_neighbor_searches: u64,
     cg_iterations: u64,
+    /// Steps whose loops ran in parallel (on the simulation's own pool).
+    parallel_steps: u64,
     // work arrays, kept between steps to avoid allocation
     number_density: Vec<f64>,
     on_surface: Vec<bool>,
@@ -185,6 +187,7 @@ impl<const D: usize> Simulation<D> {
             step_end: f64::INFINITY,
             extra_neighbor_searches: 0,
             cg_iterations: 0,
+            parallel_steps: 0,
             number_density: vec![0.0; n],
             on_surface: vec![false; n],
             near_surface: Vec::with_capacity(n),
@@ -236,6 +239,12 @@ impl<const D: usize> Simulation<D> {
     /// CG iterations summed over all steps.
     pub fn cg_iterations(&self) -> u64 {
         self.cg_iterations
+    }
+
+    /// Steps whose loops ran in parallel: with `threads` > 1, those of at least
+    /// `parallel_threshold` particles.
+    pub fn parallel_steps(&self) -> u64 {
+        self.parallel_steps
     }
     pub fn phase_times(&self) -> PhaseTimes {
         self.times
@@ -348,13 +357,21 @@ impl<const D: usize> Simulation<D> {
         self.saved_velocity.clone_from(&self.particles.velocity);
         self.saved_pressure.clone_from(&self.particles.pressure);
         self.keep_outputs();
+        // parallel loops only with our own pool (threads > 1), never on rayon's global pool, and
+        // only for enough particles; below that the step runs on this thread (handing it to the
+        // pool and back costs ~0.2 ms)
+        let parallel = self.pool.is_some() && self.particles.len() >= self.params.parallel_threshold;
         let outcome = match self.pool.take() {
-            Some(pool) => {
-                let r = pool.install(|| self.step_inner());
+            Some(pool) if parallel => {
+                let r = pool.install(|| self.step_inner(true));
                 self.pool = Some(pool);
+                self.parallel_steps += 1;
                 r
             }
-            None => self.step_inner(),
+            pool => {
+                self.pool = pool;
+                self.step_inner(false)
+            }
         };
         let failure = match outcome {
             Err(failure) => Some(failure),
@@ -443,10 +460,9 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// The steps of Fig. 2; returns the particle and cause if the pressure solve fails.
-    fn step_inner(&mut self) -> std::result::Result<(), (usize, Cause)> {
+    /// `parallel`: the loops run in parallel (on the pool this is called in).
+    fn step_inner(&mut self, parallel: bool) -> std::result::Result<(), (usize, Cause)> {
         self.fit_work_arrays();
-        // parallel loops only with our own pool (threads > 1), never on rayon's global pool
-        let parallel = self.pool.is_some() && self.particles.len() >= self.params.parallel_threshold;
         let dt = self.params.dt;
         let rho = self.params.density;
         let l0 = self.spacing;

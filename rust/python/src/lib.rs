@@ -557,7 +557,7 @@ impl Simulation {
     /// Seconds spent in each phase since the start.
     #[getter]
     fn phase_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let (t, extra, cg) = with_sim!(&self.engine, s, (s.phase_times(), s.extra_neighbor_searches(), s.cg_iterations()));
+        let (t, extra, cg, par) = with_sim!(&self.engine, s, (s.phase_times(), s.extra_neighbor_searches(), s.cg_iterations(), s.parallel_steps()));
         let d = PyDict::new(py);
         d.set_item("neighbors", t.neighbors.as_secs_f64())?;
         d.set_item("explicit", t.explicit.as_secs_f64())?;
@@ -566,6 +566,7 @@ impl Simulation {
         d.set_item("correction", t.correction.as_secs_f64())?;
         d.set_item("extra_neighbor_searches", extra)?;
         d.set_item("cg_iterations", cg)?;
+        d.set_item("parallel_steps", par)?;
         Ok(d)
     }
     /// Seconds spent in each optional effect since the start (zero for effects that do not run).
