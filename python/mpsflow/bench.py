@@ -1,6 +1,9 @@
-"""Benchmarks (not tests): ``python -m mpsflow.bench engine|solver|accuracy|effects [--quick] [--out FILE]``.
+"""Benchmarks (not tests): ``python -m mpsflow.bench engine|solver|scaling|accuracy|effects [--quick] [--out FILE]``.
 
-``solver`` compares pressure-solver variants before/after in one process (see :func:`solver`).
+``solver`` compares pressure-solver variants (and the default on two threads) in one process (see
+:func:`solver`).
+
+``scaling`` fits the cost per step against N with all sizes in one process (see :func:`scaling`).
 
 ``effects`` shows what each optional effect costs (see :func:`effects`).
 
@@ -111,7 +114,8 @@ def markdown(rows: list[dict]) -> str:
         mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
         slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
         lines.append("")
-        lines.append(f"Cost per step grows as N^{slope:.2f} (2-D, 1 thread, least-squares fit over the rows above).")
+        lines.append(f"Cost per step grows as N^{slope:.2f} (2-D, 1 thread, least-squares fit over the rows above; each row is one process at"
+                     " its own minute of the shared machine: `python -m mpsflow.bench scaling` fits all sizes stepped round-robin in one process).")
     return "\n".join(lines)
 
 
@@ -256,6 +260,7 @@ def effects(quick: bool, steps: int, out: str) -> list[dict]:
 SOLVER_VARIANTS = {
     "MIC(0)": {"preconditioner": "mic0"},
     "two-level (IC(0) + deflation)": {"preconditioner": "two_level"},
+    "default ('auto'), 2 threads": {"threads": 2},
 }
 """Variants of :func:`solver`: the name and the ``Simulation`` options that differ from the defaults."""
 
@@ -263,7 +268,7 @@ SOLVER_VARIANTS = {
 def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
     """Pressure-solver variants (:data:`SOLVER_VARIANTS`) on the 2-D dam break (l0 = 0.0025,
     0.00177, 0.00125 and 0.000625 m) and the 3-D one (l0 = 0.005 m, 0.05 m deep; ``--quick``:
-    2-D 0.0025 and 0.00125 only), one thread, CG to 1e-8. All variants of a case live in one process and are stepped round-robin, ``repeats`` rounds of ``steps`` steps each (every
+    2-D 0.0025 and 0.00125 only), one thread (unless the variant says otherwise), CG to 1e-8. All variants of a case live in one process and are stepped round-robin, ``repeats`` rounds of ``steps`` steps each (every
     round the same stretch of the flow for all of them), so the machine's noise hits them alike;
     the order alternates from round to round. The table gives the median over the rounds of the
     time per step and of the solve's time per step, the median over the rounds of their ratios to
@@ -275,7 +280,7 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
     cases = [(2, 0.0025), (2, 0.00125)] if quick else [(2, 0.0025), (2, 0.00177), (2, 0.00125), (2, 0.000625), (3, 0.005)]
     rows = []
     for dim, spacing in cases:
-        sims = {name: mf.cases.dam_break(spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, threads=1, cg_tolerance=1e-8, **opts)
+        sims = {name: mf.cases.dam_break(spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, cg_tolerance=1e-8, **{"threads": 1, **opts})
                 for name, opts in SOLVER_VARIANTS.items()}
         for sim in sims.values():
             sim.step(2)
@@ -307,7 +312,7 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
             rows.append(row)
             print(f"{dim}-D l0={spacing:<8g} {name:<28} {row['ms_per_step']:8.2f} ms/step (x{row['step_ratio']:.3f}), solve {row['solve_ms_per_step']:7.2f} ms "
                   f"(x{row['solve_ratio']:.3f}), CG {row['cg_per_step']:.1f}/step", flush=True)
-    lines = [f"Dam break, 1 thread, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case, ratios per round", "",
+    lines = [f"Dam break, 1 thread unless stated, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case, ratios per round", "",
              "| case | l0 [m] | particles (fluid) | variant | ms/step | ratio | solve ms/step | ratio | solve share | particle-steps/s | CG it/step |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
@@ -321,6 +326,50 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
     return rows
 
 
+def scaling(steps: int, out: str, repeats: int = 7, threads: int = 1) -> dict:
+    """Cost per step against N, robust to the shared machine's noise: the 2-D dam break at the
+    engine benchmark's five spacings (1k to 119k particles) all in one process, stepped
+    round-robin (``repeats`` rounds of ``steps`` steps each; default 7 × 20), so each round sees the
+    machine alike. The exponent is the
+    least-squares slope of log(time per step) against log(N), per round; the table gives its median
+    and range, and the median time per step of each case."""
+    import math
+    import statistics
+
+    import mpsflow as mf
+
+    spacings = (0.01, 0.005, 0.0025, 0.00125, 0.000625)
+    sims = {l0: mf.cases.dam_break(spacing=l0, threads=threads, cg_tolerance=1e-8) for l0 in spacings}
+    for sim in sims.values():
+        sim.step(2)
+    # the same steps for every size, so that all stay within the engine benchmark's stretch of the
+    # flow (the first ~150 steps after release; run longer, the coarsest dam break splashes out)
+    counts = {l0: steps for l0 in sims}
+    times: dict[float, list[float]] = {l0: [] for l0 in sims}
+    slopes = []
+    for r in range(repeats):
+        for l0 in spacings if r % 2 == 0 else spacings[::-1]:
+            start = time.perf_counter()
+            sims[l0].step(counts[l0])
+            times[l0].append((time.perf_counter() - start) / counts[l0])
+        xs = [math.log(len(sims[l0].positions)) for l0 in spacings]
+        ys = [math.log(times[l0][-1]) for l0 in spacings]
+        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+        slopes.append(sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs))
+    lines = [f"2-D dam break, {threads} thread(s), CG to 1e-8, default preconditioner; {repeats} rounds, all sizes round-robin in one process", "",
+             "| l0 [m] | particles | ms/step (median) | particle-steps/s | CG it/step |", "|---|---|---|---|---|"]
+    for l0, sim in sims.items():
+        t = statistics.median(times[l0])
+        its = sim.phase_times["cg_iterations"] / max(sim.steps, 1)
+        lines.append(f"| {l0:g} | {len(sim.positions)} | {1e3 * t:.2f} | {len(sim.positions) / t:.3e} | {its:.1f} |")
+    lines += ["", f"Cost per step grows as N^{statistics.median(slopes):.2f} (median over the rounds of the least-squares exponent; range {min(slopes):.2f}–{max(slopes):.2f})."]
+    table = "\n".join(lines)
+    print(table)
+    with open(out, "w") as f:
+        f.write(table + "\n")
+    return {"slopes": slopes, "times": times}
+
+
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else argv
     if argv and argv[0] == "_case":
@@ -328,7 +377,7 @@ def main(argv: list[str] | None = None) -> None:
         print(json.dumps(run_case(dim, spacing, threads, steps, json.loads(argv[5]) if len(argv) > 5 else None)))
         return
     parser = argparse.ArgumentParser(prog="python -m mpsflow.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("what", choices=["engine", "solver", "accuracy", "effects"])
+    parser.add_argument("what", choices=["engine", "solver", "scaling", "accuracy", "effects"])
     parser.add_argument("--quick", action="store_true", help="fewer, coarser cases")
     parser.add_argument("--steps", type=int, default=100, help="steps timed per case (default 100)")
     parser.add_argument("--options", default="{}", help='engine: further Simulation options as JSON, e.g. \'{"cg_kernel": "faer"}\' (the solver before)')
@@ -340,6 +389,8 @@ def main(argv: list[str] | None = None) -> None:
         engine(args.quick, args.steps, out, args.options, args.repeats or 3)
     elif args.what == "solver":
         solver(args.quick, args.steps, out, args.repeats or 9)
+    elif args.what == "scaling":
+        scaling(20 if args.steps == 100 else args.steps, out, args.repeats or 7)
     elif args.what == "effects":
         effects(args.quick, args.steps, out)
     else:
