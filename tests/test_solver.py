@@ -91,3 +91,9 @@ def test_two_threads_run_in_parallel_and_give_the_same_flow():
     assert small.phase_times["parallel_steps"] == 0
     assert np.array_equal(one.positions, two.positions)
     assert np.array_equal(one.pressure, two.pressure)
+
+
+def test_the_two_level_solver_refuses_faers_cg_at_construction():
+    with pytest.raises(mf.InvalidParameterError, match="cg_kernel") as info:
+        mf.cases.dam_break(spacing=0.02, preconditioner="two_level", cg_kernel="faer")
+    assert "faer" in str(info.value) and "fused" in str(info.value)

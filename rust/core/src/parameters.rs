@@ -7,7 +7,7 @@ use crate::error::{MpsError, Result};
 use crate::health::HealthLimits;
 use crate::operators::GradientReference;
 use crate::pressure::{PorousPressure, PressureModel, SourceTerm};
-use crate::pressure::solver::{Preconditioner, SolverOptions};
+use crate::pressure::solver::{CgKernel, Preconditioner, SolverOptions};
 use nalgebra::SVector;
 
 /// The most worker threads a simulation may ask for.
@@ -231,6 +231,9 @@ impl<const D: usize> Parameters<D> {
         }
         if !(self.solver.rel_tolerance > 0.0 && self.solver.rel_tolerance < 1.0) {
             return Err(MpsError::invalid("cg_tolerance", self.solver.rel_tolerance, "a relative tolerance in (0, 1)"));
+        }
+        if self.solver.preconditioner == Preconditioner::TwoLevel && self.solver.kernel == CgKernel::Faer {
+            return Err(MpsError::invalid("cg_kernel", "faer", "'fused' with preconditioner='two_level' (faer's CG has no deflation)"));
         }
         if !(1..=MAX_CG_ITERATIONS).contains(&self.solver.max_iterations) {
             return Err(MpsError::invalid("cg_max_iterations", self.solver.max_iterations, format!("from 1 to {MAX_CG_ITERATIONS}")));
