@@ -75,8 +75,9 @@ def test_a_resumed_paper_seepage_run_matches_bit_for_bit(tmp_path):
         lambda: mf.cases.dam_break(spacing=0.04, dim=3),  # 3-D
         lambda: mf.cases.porous_channel(mf.media.GRAVEL_1, hydraulic_gradient=0.5, spacing=0.02),  # periodic, porous
         lambda: mf.cases.poiseuille(threads=2, parallel_threshold=0),  # periodic, viscous, two threads
+        lambda: mf.cases.dam_break(spacing=0.01, preconditioner="two_level"),  # the two-level solver's kept storage
     ],
-    ids=["dam_break_3d", "porous_channel", "poiseuille_2_threads"],
+    ids=["dam_break_3d", "porous_channel", "poiseuille_2_threads", "two_level_solver"],
 )
 def test_other_resumed_runs_match_bit_for_bit(make, tmp_path):
     resume_matches(make, 15, 15, tmp_path)
