@@ -63,8 +63,10 @@ def test_an_unknown_preconditioner_names_the_choices():
         lambda pc: mf.cases.porous_dam_break(spacing=0.01, cg_tolerance=1e-10, preconditioner=pc),
         # the constraint pressure's matrix (J H Jᵀ blended with eq. 12: two-hop couplings)
         lambda pc: mf.cases.dam_break(spacing=0.01, cg_tolerance=1e-10, preconditioner=pc, pressure_model="constraint"),
+        # inflow particles of given pressure, an outflow, a porous zone: the paper's seepage box
+        lambda pc: mf.cases.paper_seepage(mf.media.GRAVEL_1, spacing=0.02, dt=2e-3, cg_tolerance=1e-10, preconditioner=pc),
     ],
-    ids=["porous_dam_break", "constraint_pressure"],
+    ids=["porous_dam_break", "constraint_pressure", "paper_seepage"],
 )
 def test_two_level_gives_the_same_flow_in_other_systems(make):
     # the same bounds as above, for the other pressure matrices the engine assembles
