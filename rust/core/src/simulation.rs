@@ -548,6 +548,7 @@ impl<const D: usize> Simulation<D> {
         let t = Instant::now();
         let n0 = self.kernel_density.n0;
         let mixed = matches!(self.params.source_term, SourceTerm::Mixed { .. });
+        let constraint = matches!(self.params.pressure_model, PressureModel::Constraint { .. });
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             stencil.number_density(&self.kernel_density, &mut self.number_density);
@@ -561,7 +562,6 @@ impl<const D: usize> Simulation<D> {
                 stencil.divergence(&self.kernel_density, &self.particles.velocity, &mut self.divergence);
             }
         }
-        let constraint = matches!(self.params.pressure_model, PressureModel::Constraint { .. });
         if self.effects.free_surface {
             detect_free_surface(&self.number_density, &self.particles.kind, self.params.surface_threshold, n0, &mut self.on_surface);
         }

@@ -188,10 +188,7 @@ impl<const D: usize> Constraint<D> {
             let (laplacian, eps) = blend;
             let (idx, val) = laplacian.matrix.row(r);
             for (&t, &v) in idx.iter().zip(val) {
-                if !self.seen[t as usize] {
-                    self.seen[t as usize] = true;
-                    self.touched.push(t);
-                }
+                touch(&mut self.seen, &mut self.touched, t);
                 self.row_sum[t as usize] += eps / self.scale * v;
             }
             let keep = 1.0 - eps;
@@ -203,10 +200,7 @@ impl<const D: usize> Constraint<D> {
                     let v = s * gk.dot(&gl);
                     let rl = row_of[l as usize];
                     if rl != NO_ROW {
-                        if !self.seen[rl as usize] {
-                            self.seen[rl as usize] = true;
-                            self.touched.push(rl);
-                        }
+                        touch(&mut self.seen, &mut self.touched, rl);
                         self.row_sum[rl as usize] += v;
                     } else if let Some(p) = given_pressure {
                         if given[l as usize] {
@@ -216,10 +210,7 @@ impl<const D: usize> Constraint<D> {
                 }
             }
             let r32 = r as u32;
-            if !self.seen[r] {
-                self.seen[r] = true;
-                self.touched.push(r32);
-            }
+            touch(&mut self.seen, &mut self.touched, r32);
             if self.row_sum[r] <= 0.0 {
                 // nothing moves this constraint: p = 0
                 for &t in &self.touched {
@@ -250,6 +241,15 @@ impl<const D: usize> Constraint<D> {
     }
 }
 
+/// Adds row `t` to the entries of the row being assembled, once.
+#[inline]
+fn touch(seen: &mut [bool], touched: &mut Vec<u32>, t: u32) {
+    if !seen[t as usize] {
+        seen[t as usize] = true;
+        touched.push(t);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -265,6 +265,19 @@ mod tests {
         (x.clone(), vec![Kind::Fluid; x.len()], domain)
     }
 
+    /// The neighbour list at `kernel.re`, eq. (9)'s number density and the constraint's Jacobian
+    /// at positions `x`.
+    fn constraint_at(x: &[Vector2<f64>], kinds: &[Kind], domain: &Domain<2>, kernel: &KernelConstants, weight: ConstraintWeight) -> (NeighborList, Vec<f64>, Constraint<2>) {
+        let mut list = NeighborList::default();
+        list.build(x, domain, kernel.re, false);
+        let stencil = Stencil { positions: x, kinds, domain, neighbors: &list, parallel: false };
+        let mut nd = vec![0.0; x.len()];
+        stencil.number_density(kernel, &mut nd);
+        let mut c = Constraint::default();
+        c.build(&stencil, kernel, weight, &nd);
+        (list, nd, c)
+    }
+
     /// On a full lattice the force of a periodic pressure wave is its gradient to the lattice's
     /// truncation error, and the matrix is symmetric with the continuum's `n0 ∇²` on that wave.
     #[test]
@@ -272,13 +285,8 @@ mod tests {
         let (l0, n) = (0.01, 40);
         let (x, kinds, domain) = periodic_lattice(n, l0);
         let kernel = KernelConstants::from_lattice(2, l0, 2.1 * l0);
-        let mut list = NeighborList::default();
-        list.build(&x, &domain, kernel.re, false);
+        let (list, _, mut c) = constraint_at(&x, &kinds, &domain, &kernel, ConstraintWeight::Mps);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
-        let mut nd = vec![0.0; x.len()];
-        stencil.number_density(&kernel, &mut nd);
-        let mut c = Constraint::default();
-        c.build(&stencil, &kernel, ConstraintWeight::Mps, &nd);
         // one wavelength over the box: k l0 = 2π/40, truncation error O((k l0)²) ≈ 2.5 %
         let k = 2.0 * std::f64::consts::PI / (n as f64 * l0);
         let p: Vec<f64> = x.iter().map(|x| (k * x[0]).sin()).collect();
@@ -340,23 +348,9 @@ mod tests {
         }
         let domain = Domain::new(Aabb::new(Vector2::new(-1.0, -1.0), Vector2::new(1.0, 1.0)), [false, false]);
         let kernel = KernelConstants::from_lattice(2, l0, 2.1 * l0);
-        let density = |x: &[Vector2<f64>]| {
-            let mut list = NeighborList::default();
-            list.build(x, &domain, kernel.re, false);
-            let stencil = Stencil { positions: x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
-            let mut nd = vec![0.0; x.len()];
-            stencil.number_density(&kernel, &mut nd);
-            let mut c = Constraint::default();
-            c.build(&stencil, &kernel, weight, &nd);
-            c.density
-        };
-        let mut list = NeighborList::default();
-        list.build(&x, &domain, kernel.re, false);
+        let density = |x: &[Vector2<f64>]| constraint_at(x, &kinds, &domain, &kernel, weight).2.density;
+        let (list, eq7, mut c) = constraint_at(&x, &kinds, &domain, &kernel, weight);
         let stencil = Stencil { positions: &x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
-        let mut eq7 = vec![0.0; x.len()];
-        stencil.number_density(&kernel, &mut eq7);
-        let mut c = Constraint::default();
-        c.build(&stencil, &kernel, weight, &eq7);
         if weight == ConstraintWeight::Mps {
             assert_eq!(c.density, eq7, "with eq. (7) the constraint's density is eq. (9)'s");
         }
