@@ -40,7 +40,13 @@ fn main() {
             Preconditioner::ModifiedIncompleteCholesky { omega: 1.0 },
             Preconditioner::TwoLevel,
         ] {
-            let options = SolverOptions { preconditioner: pc, rel_tolerance: 1e-8, max_iterations: 5000, two_level_above: None, ..Default::default() };
+            let options = SolverOptions {
+                preconditioner: pc,
+                rel_tolerance: 1e-8,
+                max_iterations: 5000,
+                two_level_above: None,
+                ..Default::default()
+            };
             let (r, t) = best_of(5, || {
                 let mut x = vec![0.0; eq.rhs.len()];
                 solve(&eq.matrix, &eq.rhs, &mut x, &options, false)

@@ -23,14 +23,12 @@ impl std::fmt::Display for Cause {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Cause::NonFinite { quantity } => write!(f, "{quantity} is not finite"),
-            Cause::TooFast { speed, limit } => write!(
-                f,
-                "speed {speed:.4} m/s is above the limit {limit:.4} m/s set from the scene's physical scale"
-            ),
-            Cause::CourantExceeded { courant, limit } => write!(
-                f,
-                "moved {courant:.3} spacings in one step (Courant number above {limit}); reduce dt"
-            ),
+            Cause::TooFast { speed, limit } => {
+                write!(f, "speed {speed:.4} m/s is above the limit {limit:.4} m/s set from the scene's physical scale")
+            }
+            Cause::CourantExceeded { courant, limit } => {
+                write!(f, "moved {courant:.3} spacings in one step (Courant number above {limit}); reduce dt")
+            }
             Cause::ThroughWall { solid } => write!(f, "fluid particle went into solid #{solid} (through a wall)"),
             Cause::OutOfDomain { axis, coordinate } => {
                 write!(f, "left the domain along axis {axis} (coordinate {coordinate:.4} m)")

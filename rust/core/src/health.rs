@@ -52,6 +52,5 @@ pub fn check<const D: usize>(
             }
         }
     }
-    penetrated_solid(&particles.position, &particles.kind, solids, 0.25 * spacing)
-        .map(|(i, solid)| (i, Cause::ThroughWall { solid }))
+    penetrated_solid(&particles.position, &particles.kind, solids, 0.25 * spacing).map(|(i, solid)| (i, Cause::ThroughWall { solid }))
 }

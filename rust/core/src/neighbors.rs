@@ -509,10 +509,7 @@ mod tests {
     fn brute_force<const D: usize>(x: &[SVector<f64, D>], domain: &Domain<D>, r: f64) -> Vec<Vec<u32>> {
         (0..x.len())
             .map(|i| {
-                (0..x.len())
-                    .filter(|&j| j != i && domain.displacement(&x[i], &x[j]).norm_squared() <= r * r)
-                    .map(|j| j as u32)
-                    .collect()
+                (0..x.len()).filter(|&j| j != i && domain.displacement(&x[i], &x[j]).norm_squared() <= r * r).map(|j| j as u32).collect()
             })
             .collect()
     }

@@ -6,8 +6,8 @@ use crate::effects::porous::Resistance;
 use crate::error::{MpsError, Result};
 use crate::health::HealthLimits;
 use crate::operators::GradientReference;
-use crate::pressure::{PorousPressure, PressureModel, SourceTerm};
 use crate::pressure::solver::{CgKernel, Preconditioner, SolverOptions};
+use crate::pressure::{PorousPressure, PressureModel, SourceTerm};
 use nalgebra::SVector;
 
 /// The most worker threads a simulation may ask for.
@@ -241,7 +241,11 @@ impl<const D: usize> Parameters<D> {
         non_negative("speed_limit", self.health.speed_limit)?;
         positive("max_courant", self.health.max_courant)?;
         if self.threads > MAX_THREADS {
-            return Err(MpsError::invalid("threads", self.threads, format!("a number of worker threads from 0 (all cores) to {MAX_THREADS}")));
+            return Err(MpsError::invalid(
+                "threads",
+                self.threads,
+                format!("a number of worker threads from 0 (all cores) to {MAX_THREADS}"),
+            ));
         }
         if !(self.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.neighbor_skin)) {
             return Err(MpsError::invalid("neighbor_skin", self.neighbor_skin, "a value in spacings within [0, 2]"));

@@ -38,7 +38,11 @@ pub fn velocity_profile<const D: usize>(
     let zmax = members.iter().map(|&i| p.position[i][across]).fold(f64::NEG_INFINITY, f64::max);
     let bins = (zmax - zmin) / bin;
     if bins.is_nan() || bins >= MAX_BINS as f64 {
-        return Err(MpsError::invalid("bin", bin, format!("a bin height giving at most {MAX_BINS} bins over the section's {:.3e} m", zmax - zmin)));
+        return Err(MpsError::invalid(
+            "bin",
+            bin,
+            format!("a bin height giving at most {MAX_BINS} bins over the section's {:.3e} m", zmax - zmin),
+        ));
     }
     let bins_of = |z: f64| ((z - zmin) / bin + 0.5).floor() as usize; // bins centred on zmin + k·bin
     let nbins = members.iter().map(|&i| bins_of(p.position[i][across])).max().unwrap() + 1;

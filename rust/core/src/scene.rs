@@ -4,8 +4,8 @@ use crate::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use crate::domain::{Aabb, Domain};
 use crate::effects::porous::{Medium, PorousZone, ZoneShape};
 use crate::error::{MpsError, Result};
-use crate::neighbors::NeighborList;
 use crate::kernel::Packing;
+use crate::neighbors::NeighborList;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
 
@@ -49,7 +49,11 @@ impl<const D: usize> Scene<D> {
                 return Err(MpsError::invalid("packing", format!("hexagonal a = {a}, b = {b}"), "spacings > 0"));
             }
             if self.inflow.is_some() {
-                return Err(MpsError::invalid("packing", "hexagonal", "'square' with an inflow (its new particles come on the square lattice)"));
+                return Err(MpsError::invalid(
+                    "packing",
+                    "hexagonal",
+                    "'square' with an inflow (its new particles come on the square lattice)",
+                ));
             }
             if self.domain.periodic[D - 1] {
                 return Err(MpsError::invalid("packing", "hexagonal", "'square' with a periodic vertical axis"));
@@ -66,7 +70,11 @@ impl<const D: usize> Scene<D> {
         for k in 0..D {
             let (lo, hi) = (self.domain.bounds.lo[k], self.domain.bounds.hi[k]);
             if !(lo.is_finite() && hi.is_finite() && hi > lo && (hi - lo).is_finite()) {
-                return Err(MpsError::invalid(format!("domain axis {k}"), format!("[{lo}, {hi}]"), "finite bounds with hi > lo and a finite length"));
+                return Err(MpsError::invalid(
+                    format!("domain axis {k}"),
+                    format!("[{lo}, {hi}]"),
+                    "finite bounds with hi > lo and a finite length",
+                ));
             }
             if self.domain.periodic[k] && self.domain.length(k) < 3.0 * self.spacing {
                 return Err(MpsError::invalid(
@@ -80,15 +88,27 @@ impl<const D: usize> Scene<D> {
             if x.iter().any(|v| !v.is_finite()) {
                 return Err(MpsError::invalid(format!("positions[{i}]"), format!("{:?}", x.as_slice()), "finite coordinates"));
             }
-            if let Some(k) = (0..D).find(|&k| !self.domain.periodic[k] && (x[k] < self.domain.bounds.lo[k] || x[k] > self.domain.bounds.hi[k])) {
+            if let Some(k) =
+                (0..D).find(|&k| !self.domain.periodic[k] && (x[k] < self.domain.bounds.lo[k] || x[k] > self.domain.bounds.hi[k]))
+            {
                 return Err(MpsError::invalid(
                     format!("positions[{i}]"),
                     format!("{:?}", x.as_slice()),
                     format!("inside the domain: axis {k} in [{}, {}]", self.domain.bounds.lo[k], self.domain.bounds.hi[k]),
                 ));
             }
-            if self.domain.periodic.iter().enumerate().any(|(k, &per)| per && (x[k] < self.domain.bounds.lo[k] || x[k] >= self.domain.bounds.hi[k])) {
-                return Err(MpsError::invalid(format!("positions[{i}]"), format!("{:?}", x.as_slice()), "inside [lo, hi) along periodic axes"));
+            if self
+                .domain
+                .periodic
+                .iter()
+                .enumerate()
+                .any(|(k, &per)| per && (x[k] < self.domain.bounds.lo[k] || x[k] >= self.domain.bounds.hi[k]))
+            {
+                return Err(MpsError::invalid(
+                    format!("positions[{i}]"),
+                    format!("{:?}", x.as_slice()),
+                    "inside [lo, hi) along periodic axes",
+                ));
             }
         }
         if self.media.first() != Some(&Medium::FREE_WATER) {
@@ -118,16 +138,28 @@ impl<const D: usize> Scene<D> {
             }
             Some(Inflow::Buffer(b)) => {
                 if b.axis >= D - 1 || b.side.abs() != 1.0 || !b.face.is_finite() {
-                    return Err(MpsError::invalid("inflow", format!("axis {}, side {}", b.axis, b.side), format!("a horizontal axis below {} and a side of +1 or -1", D - 1)));
+                    return Err(MpsError::invalid(
+                        "inflow",
+                        format!("axis {}, side {}", b.axis, b.side),
+                        format!("a horizontal axis below {} and a side of +1 or -1", D - 1),
+                    ));
                 }
                 if !(b.length.is_finite() && b.length >= 2.0 * self.spacing) {
-                    return Err(MpsError::invalid("inflow length", b.length, "a buffer at least 2 spacings thick (it should cover the largest effective radius)"));
+                    return Err(MpsError::invalid(
+                        "inflow length",
+                        b.length,
+                        "a buffer at least 2 spacings thick (it should cover the largest effective radius)",
+                    ));
                 }
                 if !b.level.is_finite() {
                     return Err(MpsError::invalid("inflow level", b.level, "a finite height in metres"));
                 }
                 if b.speed.is_some_and(|v| !v.is_finite()) {
-                    return Err(MpsError::invalid("inflow speed", format!("{:?}", b.speed), "a finite speed in m/s, or none (extrapolated)"));
+                    return Err(MpsError::invalid(
+                        "inflow speed",
+                        format!("{:?}", b.speed),
+                        "a finite speed in m/s, or none (extrapolated)",
+                    ));
                 }
                 if p.count(Kind::Inflow) == 0 {
                     return Err(MpsError::invalid("inflow", "no inflow particles", "a buffer region that holds at least one particle"));
@@ -137,7 +169,11 @@ impl<const D: usize> Scene<D> {
         }
         if let Some(f) = &self.outflow {
             if f.axis >= D || f.side.abs() != 1.0 || !f.position.is_finite() {
-                return Err(MpsError::invalid("outflow", format!("axis {}, side {}", f.axis, f.side), format!("an axis below {D} and a side of +1 or -1")));
+                return Err(MpsError::invalid(
+                    "outflow",
+                    format!("axis {}, side {}", f.axis, f.side),
+                    format!("an axis below {D} and a side of +1 or -1"),
+                ));
             }
         }
         let min_distance = 0.75 * self.spacing;
@@ -204,11 +240,7 @@ impl<const D: usize> SceneBuilder<D> {
 
     /// The packing the shapes are filled with.
     fn packing(&self) -> Packing {
-        if self.hexagonal {
-            Packing::hexagonal(self.spacing, self.periodic[0].map(|(lo, hi)| hi - lo))
-        } else {
-            Packing::Square
-        }
+        if self.hexagonal { Packing::hexagonal(self.spacing, self.periodic[0].map(|(lo, hi)| hi - lo)) } else { Packing::Square }
     }
 
     /// A reservoir of water filling `region` up to `level`, held at that level (the inflow).
@@ -333,10 +365,8 @@ impl<const D: usize> SceneBuilder<D> {
     pub fn add_solid(&mut self, b: Aabb<D>) -> &mut Self {
         let l0 = self.spacing;
         for x in self.lattice(&b) {
-            let depth = (0..D)
-                .filter(|&k| self.periodic[k].is_none())
-                .map(|k| (x[k] - b.lo[k]).min(b.hi[k] - x[k]))
-                .fold(f64::INFINITY, f64::min);
+            let depth =
+                (0..D).filter(|&k| self.periodic[k].is_none()).map(|k| (x[k] - b.lo[k]).min(b.hi[k] - x[k])).fold(f64::INFINITY, f64::min);
             let kind = if depth < l0 { Kind::Wall } else { Kind::Dummy };
             self.particles.push(x, kind);
         }
@@ -566,7 +596,8 @@ mod tests {
         let Packing::Hexagonal { a, .. } = scene.packing else { panic!() };
         let columns = 0.25 / a;
         assert!((columns - columns.round()).abs() < 1e-9, "{columns} columns");
-        let row: Vec<f64> = scene.particles.position.iter().filter(|x| (x[1] - scene.particles.position[0][1]).abs() < 1e-12).map(|x| x[0]).collect();
+        let row: Vec<f64> =
+            scene.particles.position.iter().filter(|x| (x[1] - scene.particles.position[0][1]).abs() < 1e-12).map(|x| x[0]).collect();
         assert_eq!(row.len() as f64, columns.round());
         let (first, last) = (row.iter().cloned().fold(f64::INFINITY, f64::min), row.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
         assert!((first + 0.25 - last - a).abs() < 1e-12);

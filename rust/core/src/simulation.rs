@@ -4,13 +4,13 @@ use crate::boundaries::free_surface::detect_free_surface;
 use crate::boundaries::open::{Inflow, Outflow};
 use crate::domain::{Aabb, Domain};
 use crate::effects::collision::velocity_after_collision;
-use crate::effects::shifting::shift;
 use crate::effects::porous::{LocalMedium, Medium, PorousZone, assign_media, temporary_velocity};
+use crate::effects::shifting::shift;
 use crate::effects::{Effects, viscous_acceleration};
-use crate::kernel::weight;
 use crate::error::{Cause, MpsError, Result};
 use crate::health;
 use crate::kernel::KernelConstants;
+use crate::kernel::weight;
 use crate::neighbors::NeighborList;
 use crate::operators::Stencil;
 use crate::parameters::Parameters;
@@ -130,7 +130,12 @@ impl<const D: usize> Simulation<D> {
         }
         let threads = if params.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { params.threads };
         let pool = if threads > 1 {
-            Some(rayon::ThreadPoolBuilder::new().num_threads(threads).build().map_err(|e| MpsError::invalid("threads", threads, e.to_string()))?)
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .build()
+                    .map_err(|e| MpsError::invalid("threads", threads, e.to_string()))?,
+            )
         } else {
             None
         };
@@ -298,7 +303,10 @@ impl<const D: usize> Simulation<D> {
         if self.params.viscosity > 0.0 {
             dt = dt.min(self.spacing * self.spacing / (8.0 * self.params.viscosity));
         }
-        if self.effects.porous && self.params.resistance == crate::effects::porous::Resistance::Explicit && self.local.porosity.len() == p.len() {
+        if self.effects.porous
+            && self.params.resistance == crate::effects::porous::Resistance::Explicit
+            && self.local.porosity.len() == p.len()
+        {
             let g = self.params.resistance_gravity;
             for i in (0..p.len()).filter(|&i| p.kind[i].moves()) {
                 let drag = self.local.factor(i) * g * (self.local.a[i] + self.local.b[i] * p.velocity[i].norm());
@@ -375,14 +383,7 @@ impl<const D: usize> Simulation<D> {
         };
         let failure = match outcome {
             Err(failure) => Some(failure),
-            Ok(()) => health::check(
-                &self.particles,
-                &self.saved_position,
-                &self.domain,
-                &self.solids,
-                self.spacing,
-                &self.params.health,
-            ),
+            Ok(()) => health::check(&self.particles, &self.saved_position, &self.domain, &self.solids, self.spacing, &self.params.health),
         };
         if let Some((particle, cause)) = failure {
             self.particles.position.clone_from(&self.saved_position);
@@ -450,7 +451,10 @@ impl<const D: usize> Simulation<D> {
             return false;
         }
         let limit = (0.5 * self.params.neighbor_skin * self.spacing).powi(2);
-        (0..p.len()).all(|i| !(p.kind[i].moves() || p.kind[i] == Kind::Inflow) || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit)
+        (0..p.len()).all(|i| {
+            !(p.kind[i].moves() || p.kind[i] == Kind::Inflow)
+                || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit
+        })
     }
 
     fn build_neighbors(&mut self, parallel: bool) {
@@ -505,7 +509,8 @@ impl<const D: usize> Simulation<D> {
                 p.velocity[i] = if self.effects.porous {
                     let (n, a, b) = (self.local.porosity[i], self.local.a[i], self.local.b[i]);
                     let drag = g * (a + b * p.velocity[i].norm());
-                    let (u, h) = temporary_velocity(&p.velocity[i], self.local.factor(i), dt, &(viscous / n + body), drag, self.params.resistance);
+                    let (u, h) =
+                        temporary_velocity(&p.velocity[i], self.local.factor(i), dt, &(viscous / n + body), drag, self.params.resistance);
                     self.correction_step[i] = h;
                     u
                 } else {
@@ -531,7 +536,14 @@ impl<const D: usize> Simulation<D> {
         if let Some(c) = self.params.collision {
             let t = Instant::now();
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-            velocity_after_collision(&stencil, &self.particles.velocity, c.distance_ratio * l0, c.wall_distance_ratio * l0, c.restitution, &mut self.work);
+            velocity_after_collision(
+                &stencil,
+                &self.particles.velocity,
+                c.distance_ratio * l0,
+                c.wall_distance_ratio * l0,
+                c.restitution,
+                &mut self.work,
+            );
             let p = &mut self.particles;
             for i in 0..p.len() {
                 if p.kind[i].moves() {
@@ -615,12 +627,39 @@ impl<const D: usize> Simulation<D> {
                 let mut laplacian = std::mem::take(&mut self.blended_equation);
                 self.blended_source.clear();
                 self.blended_source.extend(self.source.iter().map(|b| b / sd));
-                pressure::assemble_into(&mut laplacian, &stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.blended_source, shift, coefficient);
+                pressure::assemble_into(
+                    &mut laplacian,
+                    &stencil,
+                    &self.kernel_laplacian,
+                    &self.given,
+                    given_pressure,
+                    &self.blended_source,
+                    shift,
+                    coefficient,
+                );
                 let blend = (&laplacian, laplacian_blend);
-                self.constraint.assemble_into(&mut equation, &stencil, &self.given, given_pressure, &self.source, shift * sd, coefficient, blend);
+                self.constraint.assemble_into(
+                    &mut equation,
+                    &stencil,
+                    &self.given,
+                    given_pressure,
+                    &self.source,
+                    shift * sd,
+                    coefficient,
+                    blend,
+                );
                 self.blended_equation = laplacian;
             } else {
-                pressure::assemble_into(&mut equation, &stencil, &self.kernel_laplacian, &self.given, given_pressure, &self.source, shift, coefficient);
+                pressure::assemble_into(
+                    &mut equation,
+                    &stencil,
+                    &self.kernel_laplacian,
+                    &self.given,
+                    given_pressure,
+                    &self.source,
+                    shift,
+                    coefficient,
+                );
             }
         }
         self.times.assembly += t.elapsed();
@@ -652,7 +691,11 @@ impl<const D: usize> Simulation<D> {
             let row = equation.row_of[i];
             *p = if row == NO_ROW {
                 if self.particles.kind[i] == Kind::Inflow { *p } else { 0.0 }
-            } else if clip { x[row as usize].max(0.0) } else { x[row as usize] };
+            } else if clip {
+                x[row as usize].max(0.0)
+            } else {
+                x[row as usize]
+            };
         }
         self.equation = equation; // its storage serves the next step's assembly
         {
@@ -693,7 +736,17 @@ impl<const D: usize> Simulation<D> {
                 }
             }
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-            shift(&stencil, &self.kernel_density, &self.particles.velocity, &self.near_surface, self.params.shifting, dt, l0, 0.1, &mut self.work);
+            shift(
+                &stencil,
+                &self.kernel_density,
+                &self.particles.velocity,
+                &self.near_surface,
+                self.params.shifting,
+                dt,
+                l0,
+                0.1,
+                &mut self.work,
+            );
             let p = &mut self.particles;
             for i in 0..p.len() {
                 if p.kind[i].moves() {
@@ -706,7 +759,6 @@ impl<const D: usize> Simulation<D> {
         self.times.correction += t.elapsed();
         Ok(())
     }
-
 }
 
 /// A scene declared without a free surface (a closed duct) must have none: every fluid particle
@@ -718,10 +770,17 @@ fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters
     let kernel = KernelConstants::from_packing(scene.packing, D, l0, params.number_density_radius * l0);
     let mut list = NeighborList::default();
     list.build(&scene.particles.position, &scene.domain, kernel.re, false);
-    let stencil = Stencil { positions: &scene.particles.position, kinds: &scene.particles.kind, domain: &scene.domain, neighbors: &list, parallel: false };
+    let stencil = Stencil {
+        positions: &scene.particles.position,
+        kinds: &scene.particles.kind,
+        domain: &scene.domain,
+        neighbors: &list,
+        parallel: false,
+    };
     let mut n = vec![0.0; scene.particles.len()];
     stencil.number_density(&kernel, &mut n);
-    let open: Vec<usize> = (0..n.len()).filter(|&i| scene.particles.kind[i] == Kind::Fluid && n[i] < params.surface_threshold * kernel.n0).collect();
+    let open: Vec<usize> =
+        (0..n.len()).filter(|&i| scene.particles.kind[i] == Kind::Fluid && n[i] < params.surface_threshold * kernel.n0).collect();
     if let Some(&i) = open.first() {
         return Err(MpsError::invalid(
             "free_surface",
@@ -738,7 +797,12 @@ fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters
 }
 
 /// The operators' view of the particles (a free function so that other fields stay borrowable).
-fn stencil_of<'a, const D: usize>(p: &'a Particles<D>, domain: &'a Domain<D>, neighbors: &'a NeighborList, parallel: bool) -> Stencil<'a, D> {
+fn stencil_of<'a, const D: usize>(
+    p: &'a Particles<D>,
+    domain: &'a Domain<D>,
+    neighbors: &'a NeighborList,
+    parallel: bool,
+) -> Stencil<'a, D> {
     Stencil { positions: &p.position, kinds: &p.kind, domain, neighbors, parallel }
 }
 
@@ -776,7 +840,8 @@ impl<const D: usize> Simulation<D> {
             if k.build_position.is_empty() {
                 self.build_position.clear();
             } else {
-                let radius = (self.params.number_density_radius.max(self.params.laplacian_radius) + self.params.neighbor_skin) * self.spacing;
+                let radius =
+                    (self.params.number_density_radius.max(self.params.laplacian_radius) + self.params.neighbor_skin) * self.spacing;
                 self.neighbors.build(&k.build_position, &self.domain, radius, false);
                 self.build_position.clone_from(&k.build_position);
             }
@@ -851,7 +916,12 @@ impl<const D: usize> Simulation<D> {
     /// scene); on an error the simulation is unchanged.
     pub fn restore(&mut self, state: State<D>) -> Result<()> {
         let n = state.position.len();
-        for (name, len) in [("velocity", state.velocity.len()), ("pressure", state.pressure.len()), ("kind", state.kind.len()), ("medium", state.medium.len())] {
+        for (name, len) in [
+            ("velocity", state.velocity.len()),
+            ("pressure", state.pressure.len()),
+            ("kind", state.kind.len()),
+            ("medium", state.medium.len()),
+        ] {
             if len != n {
                 return Err(MpsError::invalid(format!("state {name}"), format!("{len} values"), format!("one per particle ({n})")));
             }
@@ -860,10 +930,16 @@ impl<const D: usize> Simulation<D> {
             return Err(MpsError::invalid("state time", state.time, "a finite time ≥ 0 s"));
         }
         if !state.neighbor_positions.is_empty() && state.neighbor_positions.len() != n {
-            return Err(MpsError::invalid("state neighbor_positions", format!("{} positions", state.neighbor_positions.len()), format!("none or one per particle ({n})")));
+            return Err(MpsError::invalid(
+                "state neighbor_positions",
+                format!("{} positions", state.neighbor_positions.len()),
+                format!("none or one per particle ({n})"),
+            ));
         }
         let finite = |v: &SVector<f64, D>| v.iter().all(|c| c.is_finite());
-        for (name, values) in [("position", &state.position), ("velocity", &state.velocity), ("neighbor_positions", &state.neighbor_positions)] {
+        for (name, values) in
+            [("position", &state.position), ("velocity", &state.velocity), ("neighbor_positions", &state.neighbor_positions)]
+        {
             if let Some(i) = values.iter().position(|v| !finite(v)) {
                 return Err(MpsError::invalid(format!("state {name}[{i}]"), format!("{:?}", values[i].as_slice()), "finite components"));
             }
@@ -872,12 +948,22 @@ impl<const D: usize> Simulation<D> {
             return Err(MpsError::invalid(format!("state pressure[{i}]"), state.pressure[i], "a finite pressure"));
         }
         if let Some(i) = state.medium.iter().position(|&m| m as usize >= self.media.len()) {
-            return Err(MpsError::invalid(format!("state medium[{i}]"), state.medium[i], format!("a medium of this scene (below {})", self.media.len())));
+            return Err(MpsError::invalid(
+                format!("state medium[{i}]"),
+                state.medium[i],
+                format!("a medium of this scene (below {})", self.media.len()),
+            ));
         }
         if state.kind.iter().all(|&k| k != Kind::Fluid) {
             return Err(MpsError::invalid("state kind", "no fluid particle", "at least one fluid particle"));
         }
-        self.particles = Particles { position: state.position, velocity: state.velocity, pressure: state.pressure, kind: state.kind, medium: state.medium };
+        self.particles = Particles {
+            position: state.position,
+            velocity: state.velocity,
+            pressure: state.pressure,
+            kind: state.kind,
+            medium: state.medium,
+        };
         self.time = state.time;
         self.steps = state.steps;
         self.generated = state.generated;

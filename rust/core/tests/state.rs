@@ -77,10 +77,7 @@ fn restoring_into_the_wrong_simulation_or_a_broken_state_is_an_error() {
         (State { time: f64::NAN, ..good.clone() }, "state time"),
         (State { medium: vec![7; good.medium.len()], ..good.clone() }, "state medium[0]"),
         (State { neighbor_positions: good.neighbor_positions[..3].to_vec(), ..good.clone() }, "state neighbor_positions"),
-        (
-            State { position: good.position.iter().map(|x| x * f64::INFINITY).collect(), ..good.clone() },
-            "state position[",
-        ),
+        (State { position: good.position.iter().map(|x| x * f64::INFINITY).collect(), ..good.clone() }, "state position["),
     ];
     for (bad, name) in cases {
         match sim.restore(bad) {
@@ -117,7 +114,6 @@ fn a_huge_periodic_domain_does_not_exhaust_memory() {
     let mut sim = Simulation::new(scene, Parameters::<2>::standard(1e-3)).unwrap();
     sim.advance(2).unwrap();
 }
-
 
 #[test]
 fn a_failed_step_leaves_no_trace() {

@@ -3,12 +3,12 @@
 use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
 use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
-use mpsflow_core::operators::GradientReference;
 use mpsflow_core::kernel::Packing;
-use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
+use mpsflow_core::operators::GradientReference;
 use mpsflow_core::pressure::solver::{CgKernel, DEFAULT_TWO_LEVEL_UNKNOWNS, Preconditioner, SolveStats};
-use mpsflow_core::simulation::State;
+use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
 use mpsflow_core::scene::SceneBuilder;
+use mpsflow_core::simulation::State;
 use mpsflow_core::{Aabb, Domain, Kind, MpsError, Parameters, Particles, Scene, probes};
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
@@ -26,9 +26,9 @@ fn to_py(py: Python<'_>, e: MpsError) -> PyErr {
         MpsError::InvalidParameter { name, value, allowed } => {
             errors.getattr("InvalidParameterError").and_then(|c| c.call1((e.to_string(), name.as_str(), value.as_str(), allowed.as_str())))
         }
-        MpsError::Unstable { step, time, particle, cause } => errors
-            .getattr("UnstableError")
-            .and_then(|c| c.call1((e.to_string(), *step, *time, *particle, cause.to_string()))),
+        MpsError::Unstable { step, time, particle, cause } => {
+            errors.getattr("UnstableError").and_then(|c| c.call1((e.to_string(), *step, *time, *particle, cause.to_string())))
+        }
     };
     match made {
         Ok(exc) => PyErr::from_value(exc),
@@ -65,10 +65,44 @@ fn to_array2<'py, const D: usize>(py: Python<'py>, v: &[SVector<f64, D>]) -> Bou
 
 /// Options accepted by `Simulation(**options)`, with the parameter each sets.
 const OPTIONS: &[&str] = &[
-    "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
-    "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
-    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "constraint_weight", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance", "cg_max_iterations",
-    "cg_kernel", "resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity", "speed_limit", "max_courant", "neighbor_skin", "courant", "threads", "parallel_threshold",
+    "formulation",
+    "density",
+    "viscosity",
+    "gravity",
+    "body_force",
+    "number_density_radius",
+    "laplacian_radius",
+    "surface_threshold",
+    "relaxation",
+    "compressibility",
+    "source_term",
+    "mixed_source_weight",
+    "clip_negative_pressure",
+    "gradient",
+    "gradient_correction",
+    "pressure_model",
+    "laplacian_blend",
+    "constraint_weight",
+    "collision",
+    "shifting",
+    "collision_distance",
+    "wall_collision_distance",
+    "restitution",
+    "preconditioner",
+    "mic_omega",
+    "cg_tolerance",
+    "cg_max_iterations",
+    "cg_kernel",
+    "resistance",
+    "porosity_smoothing",
+    "porous_pressure",
+    "resistance_gravity",
+    "speed_limit",
+    "max_courant",
+    "neighbor_skin",
+    "courant",
+    "threads",
+    "parallel_threshold",
 ];
 
 fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
@@ -83,7 +117,12 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
     }
     // an option that must be a string (one of a few names)
     let text = |key: &str| -> PyResult<Option<String>> {
-        get(key).map(|v| v.extract::<String>().map_err(|_| invalid(key, v.to_string(), "a string (one of the names listed in help(mpsflow.Simulation))"))).transpose()
+        get(key)
+            .map(|v| {
+                v.extract::<String>()
+                    .map_err(|_| invalid(key, v.to_string(), "a string (one of the names listed in help(mpsflow.Simulation))"))
+            })
+            .transpose()
     };
     let mut p = match text("formulation")?.as_deref() {
         None | Some("standard") => Parameters::<D>::standard(dt),
@@ -104,7 +143,8 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         p.gravity = vector("gravity", &v.extract::<Vec<f64>>().map_err(|_| invalid("gravity", v.to_string(), "a vector of floats"))?)?;
     }
     if let Some(v) = get("body_force") {
-        p.body_force = vector("body_force", &v.extract::<Vec<f64>>().map_err(|_| invalid("body_force", v.to_string(), "a vector of floats"))?)?;
+        p.body_force =
+            vector("body_force", &v.extract::<Vec<f64>>().map_err(|_| invalid("body_force", v.to_string(), "a vector of floats"))?)?;
     }
     set!("number_density_radius", f64, p.number_density_radius);
     set!("laplacian_radius", f64, p.laplacian_radius);
@@ -131,12 +171,20 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         None => {}
         Some("laplacian") => p.pressure_model = PressureModel::Laplacian,
         Some("constraint") => p.use_constraint_pressure(DEFAULT_LAPLACIAN_BLEND),
-        Some(other) => return Err(invalid("pressure_model", other, "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)")),
+        Some(other) => {
+            return Err(invalid(
+                "pressure_model",
+                other,
+                "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)",
+            ));
+        }
     }
     match text("constraint_weight")?.as_deref() {
         None => {}
         Some(name @ ("mps" | "smooth")) => match &mut p.pressure_model {
-            PressureModel::Constraint { weight, .. } => *weight = if name == "smooth" { ConstraintWeight::Smooth } else { ConstraintWeight::Mps },
+            PressureModel::Constraint { weight, .. } => {
+                *weight = if name == "smooth" { ConstraintWeight::Smooth } else { ConstraintWeight::Mps }
+            }
             PressureModel::Laplacian => return Err(invalid("constraint_weight", name, "only with pressure_model='constraint'")),
         },
         Some(other) => return Err(invalid("constraint_weight", other, "'mps' (eq. 7) or 'smooth' (r_e/r + r/r_e − 2, no slope at r_e)")),
@@ -146,7 +194,11 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         match &mut p.pressure_model {
             PressureModel::Constraint { laplacian_blend, .. } => *laplacian_blend = blend,
             PressureModel::Laplacian => {
-                return Err(invalid("laplacian_blend", v.to_string(), "only with pressure_model='constraint' (the Laplacian model has no blend)"));
+                return Err(invalid(
+                    "laplacian_blend",
+                    v.to_string(),
+                    "only with pressure_model='constraint' (the Laplacian model has no blend)",
+                ));
             }
         }
     }
@@ -199,7 +251,13 @@ fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> P
         None => {}
         Some("local") => p.porous_pressure = PorousPressure::LocalSource,
         Some("harmonic") => p.porous_pressure = PorousPressure::HarmonicMean,
-        Some(other) => return Err(invalid("porous_pressure", other, "'local' (the paper's eq. 12) or 'harmonic' (divergence form, harmonic mean per pair)")),
+        Some(other) => {
+            return Err(invalid(
+                "porous_pressure",
+                other,
+                "'local' (the paper's eq. 12) or 'harmonic' (divergence form, harmonic mean per pair)",
+            ));
+        }
     }
     set!("resistance_gravity", f64, p.resistance_gravity);
     set!("cg_tolerance", f64, p.solver.rel_tolerance);
@@ -357,7 +415,13 @@ fn scene<const D: usize>(
                     ZoneShape::Box(Aabb::new(SVector::from_column_slice(&coords[..D]), SVector::from_column_slice(&coords[D..])))
                 }
                 "polygon" if coords.len() % 2 == 0 => ZoneShape::Polygon(coords.chunks(2).map(|c| [c[0], c[1]]).collect()),
-                _ => return Err(invalid(&format!("zones[{k}]"), format!("{what} with {} coordinates", coords.len()), "a box (lo then hi) or a 2-D polygon (x, y pairs)")),
+                _ => {
+                    return Err(invalid(
+                        &format!("zones[{k}]"),
+                        format!("{what} with {} coordinates", coords.len()),
+                        "a box (lo then hi) or a 2-D polygon (x, y pairs)",
+                    ));
+                }
             };
             Ok(PorousZone { shape, medium: *medium })
         })
@@ -383,9 +447,22 @@ fn scene<const D: usize>(
                 if !(v[0] >= 0.0 && v[0].fract() == 0.0 && v[0] < (D - 1) as f64) {
                     return Err(invalid("inflow axis", v[0], &format!("a horizontal axis index below {}", D - 1)));
                 }
-                Some(Inflow::Buffer(InflowBuffer { axis: v[0] as usize, face: v[1], side: v[2], length: v[3], level: v[4], speed: (!v[5].is_nan()).then_some(v[5]) }))
+                Some(Inflow::Buffer(InflowBuffer {
+                    axis: v[0] as usize,
+                    face: v[1],
+                    side: v[2],
+                    length: v[3],
+                    level: v[4],
+                    speed: (!v[5].is_nan()).then_some(v[5]),
+                }))
             }
-            Some((kind, v)) => return Err(invalid("inflow", format!("{kind} with {} numbers", v.len()), &format!("('reservoir', lo + hi + [level]) or ('buffer', [axis, face, side, length, level, speed])"))),
+            Some((kind, v)) => {
+                return Err(invalid(
+                    "inflow",
+                    format!("{kind} with {} numbers", v.len()),
+                    &format!("('reservoir', lo + hi + [level]) or ('buffer', [axis, face, side, length, level, speed])"),
+                ));
+            }
         },
         outflow: outflow.map(|(axis, position, side)| Outflow { axis, position, side }),
     })
@@ -424,14 +501,40 @@ impl Simulation {
         let engine = match dim {
             2 => Engine::D2(
                 mpsflow_core::Simulation::new(
-                    scene::<2>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow, packing)?,
+                    scene::<2>(
+                        spacing,
+                        &positions,
+                        &kinds,
+                        (domain_lo, domain_hi),
+                        periodic,
+                        &solids,
+                        free_surface,
+                        &media,
+                        &zones,
+                        inflow,
+                        outflow,
+                        packing,
+                    )?,
                     parameters::<2>(dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
             ),
             3 => Engine::D3(
                 mpsflow_core::Simulation::new(
-                    scene::<3>(spacing, &positions, &kinds, (domain_lo, domain_hi), periodic, &solids, free_surface, &media, &zones, inflow, outflow, packing)?,
+                    scene::<3>(
+                        spacing,
+                        &positions,
+                        &kinds,
+                        (domain_lo, domain_hi),
+                        periodic,
+                        &solids,
+                        free_surface,
+                        &media,
+                        &zones,
+                        inflow,
+                        outflow,
+                        packing,
+                    )?,
                     parameters::<3>(dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
@@ -557,7 +660,8 @@ impl Simulation {
     /// Seconds spent in each phase since the start.
     #[getter]
     fn phase_times<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let (t, extra, cg, par) = with_sim!(&self.engine, s, (s.phase_times(), s.extra_neighbor_searches(), s.cg_iterations(), s.parallel_steps()));
+        let (t, extra, cg, par) =
+            with_sim!(&self.engine, s, (s.phase_times(), s.extra_neighbor_searches(), s.cg_iterations(), s.parallel_steps()));
         let d = PyDict::new(py);
         d.set_item("neighbors", t.neighbors.as_secs_f64())?;
         d.set_item("explicit", t.explicit.as_secs_f64())?;
@@ -593,7 +697,8 @@ impl Simulation {
         across: usize,
         bin: f64,
     ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u64>>)> {
-        let prof = with_sim!(&self.engine, s, probes::velocity_profile(&s.particles, axis, position, width, across, bin)).map_err(|e| to_py(py, e))?;
+        let prof = with_sim!(&self.engine, s, probes::velocity_profile(&s.particles, axis, position, width, across, bin))
+            .map_err(|e| to_py(py, e))?;
         Ok((
             prof.iter().map(|r| r.0).collect::<Vec<_>>().into_pyarray(py),
             prof.iter().map(|r| r.1).collect::<Vec<_>>().into_pyarray(py),
@@ -664,9 +769,12 @@ fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> 
         .as_array()
         .iter()
         .enumerate()
-        .map(|(i, &k)| Kind::from_code(k).ok_or_else(|| invalid(&format!("state kinds[{i}]"), k, "0 (fluid), 1 (wall), 2 (dummy) or 3 (inflow)")))
+        .map(|(i, &k)| {
+            Kind::from_code(k).ok_or_else(|| invalid(&format!("state kinds[{i}]"), k, "0 (fluid), 1 (wall), 2 (dummy) or 3 (inflow)"))
+        })
         .collect::<PyResult<Vec<_>>>()?;
-    let floats = |key: &str| -> PyResult<Vec<f64>> { Ok(item::<PyReadonlyArray1<'_, f64>>(d, key, "a float64 array")?.as_array().to_vec()) };
+    let floats =
+        |key: &str| -> PyResult<Vec<f64>> { Ok(item::<PyReadonlyArray1<'_, f64>>(d, key, "a float64 array")?.as_array().to_vec()) };
     let counts: Vec<u64> = item::<PyReadonlyArray1<'_, u64>>(d, "solve_counts", "a uint64 array of 3")?.as_array().to_vec();
     if counts.len() != 3 {
         return Err(invalid("state solve_counts", format!("{} values", counts.len()), "unknowns, nonzeros, iterations"));
@@ -686,7 +794,12 @@ fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> 
         number_density: floats("number_density")?,
         on_surface: item::<PyReadonlyArray1<'_, bool>>(d, "on_surface", "a bool array")?.as_array().to_vec(),
         porosity: floats("porosity")?,
-        last_solve: SolveStats { unknowns: counts[0] as usize, nonzeros: counts[1] as usize, iterations: counts[2] as usize, relative_residual: item(d, "solve_residual", "a float")? },
+        last_solve: SolveStats {
+            unknowns: counts[0] as usize,
+            nonzeros: counts[1] as usize,
+            iterations: counts[2] as usize,
+            relative_residual: item(d, "solve_residual", "a float")?,
+        },
         cg_iterations: item(d, "cg_iterations", "an integer ≥ 0")?,
         extra_neighbor_searches: item(d, "extra_neighbor_searches", "an integer ≥ 0")?,
     })
@@ -719,7 +832,8 @@ fn build_particles<'py>(
         periodic: Vec<Option<(f64, f64)>>,
         domain: Option<(Vec<f64>, Vec<f64>)>,
         hexagonal: bool,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)> {
+    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)>
+    {
         let mut b = SceneBuilder::<D>::new(spacing, layers);
         if periodic.len() != D {
             return Err(invalid("periodic", format!("{periodic:?}"), &format!("{D} entries")));
@@ -737,14 +851,19 @@ fn build_particles<'py>(
         }
         let mut total = 0.0;
         for item in shapes.iter() {
-            let (what, lo, hi): (String, Vec<f64>, Vec<f64>) =
-                item.extract().map_err(|_| invalid("shape", item.to_string(), "a tuple (what, lo, hi) of a name and two coordinate lists"))?;
+            let (what, lo, hi): (String, Vec<f64>, Vec<f64>) = item
+                .extract()
+                .map_err(|_| invalid("shape", item.to_string(), "a tuple (what, lo, hi) of a name and two coordinate lists"))?;
             let bx = Aabb::new(vector("box lo", &lo)?, vector("box hi", &hi)?);
             // count the lattice points before making them: a huge box must not exhaust memory
             let margin = if what.contains("tank") { 2.0 * layers as f64 * spacing } else { 0.0 };
             total += (0..D).map(|k| ((bx.hi[k] - bx.lo[k] + margin) / spacing).ceil().max(0.0)).product::<f64>();
             if total.is_nan() || total > MAX_PARTICLES as f64 {
-                return Err(invalid("scene", format!("about {total:.3e} particles"), &format!("at most {MAX_PARTICLES} particles: smaller boxes or a larger spacing")));
+                return Err(invalid(
+                    "scene",
+                    format!("about {total:.3e} particles"),
+                    &format!("at most {MAX_PARTICLES} particles: smaller boxes or a larger spacing"),
+                ));
             }
             match what.as_str() {
                 "water" => b.add_water(bx),

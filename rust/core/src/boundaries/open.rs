@@ -178,7 +178,9 @@ impl InflowBuffer {
         }
         // fluid inside the buffer, or too close to an inflow particle, is absorbed
         let buffer_front: Vec<SVector<f64, D>> = (0..particles.len())
-            .filter(|&i| particles.kind[i] == Kind::Inflow && keep.get(i).copied().unwrap_or(true) && self.behind(&particles.position[i]) < spacing)
+            .filter(|&i| {
+                particles.kind[i] == Kind::Inflow && keep.get(i).copied().unwrap_or(true) && self.behind(&particles.position[i]) < spacing
+            })
             .map(|i| particles.position[i])
             .collect();
         for &j in &front {
@@ -216,7 +218,8 @@ pub struct Outflow {
 impl<const D: usize> Reservoir<D> {
     /// The lattice points of the top row, half a spacing below the level.
     pub fn generation_points(&self, spacing: f64) -> Vec<SVector<f64, D>> {
-        let counts: Vec<usize> = (0..D - 1).map(|k| ((self.region.hi[k] - self.region.lo[k]) / spacing - 1e-9).ceil().max(0.0) as usize).collect();
+        let counts: Vec<usize> =
+            (0..D - 1).map(|k| ((self.region.hi[k] - self.region.lo[k]) / spacing - 1e-9).ceil().max(0.0) as usize).collect();
         let total: usize = counts.iter().product();
         (0..total)
             .map(|flat| {

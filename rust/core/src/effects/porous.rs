@@ -46,7 +46,11 @@ impl Medium {
             }
         }
         if !self.inertia_coefficient().is_finite() {
-            return Err(MpsError::invalid(name("porosity"), self.porosity, "a porosity giving a finite inertia coefficient C_r = 1 + γ(1 − n)/n"));
+            return Err(MpsError::invalid(
+                name("porosity"),
+                self.porosity,
+                "a porosity giving a finite inertia coefficient C_r = 1 + γ(1 − n)/n",
+            ));
         }
         Ok(())
     }

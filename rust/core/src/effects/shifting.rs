@@ -4,8 +4,8 @@
 //! noisy. Free-surface particles and their neighbours are not shifted (no normal drift at the
 //! surface).
 
-use crate::operators::{Stencil, for_each_particle};
 use crate::kernel::KernelConstants;
+use crate::operators::{Stencil, for_each_particle};
 use nalgebra::SVector;
 
 /// Shift of each fluid particle, Fickian with the diffusion coefficient of Lind et al. (2012),

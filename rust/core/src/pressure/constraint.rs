@@ -25,8 +25,8 @@
 //! through the pressure. With eqs. (5) and (12) the force is not the constraint's gradient and can
 //! do net work: a tank at rest then leaves its lattice (docs/stability/tank_instability.md).
 
-use super::{PressureEquation, matrix::SymmetricCsr, NO_ROW, number_unknowns};
 use super::ConstraintWeight;
+use super::{NO_ROW, PressureEquation, matrix::SymmetricCsr, number_unknowns};
 use crate::kernel::{KernelConstants, smooth_weight, smooth_weight_derivative, weight, weight_derivative};
 use crate::operators::Stencil;
 use nalgebra::SVector;
@@ -267,7 +267,13 @@ mod tests {
 
     /// The neighbour list at `kernel.re`, eq. (9)'s number density and the constraint's Jacobian
     /// at positions `x`.
-    fn constraint_at(x: &[Vector2<f64>], kinds: &[Kind], domain: &Domain<2>, kernel: &KernelConstants, weight: ConstraintWeight) -> (NeighborList, Vec<f64>, Constraint<2>) {
+    fn constraint_at(
+        x: &[Vector2<f64>],
+        kinds: &[Kind],
+        domain: &Domain<2>,
+        kernel: &KernelConstants,
+        weight: ConstraintWeight,
+    ) -> (NeighborList, Vec<f64>, Constraint<2>) {
         let mut list = NeighborList::default();
         list.build(x, domain, kernel.re, false);
         let stencil = Stencil { positions: x, kinds, domain, neighbors: &list, parallel: false };
@@ -341,7 +347,13 @@ mod tests {
         let mut kinds = Vec::new();
         for k in 0..n * n {
             let (a, b) = (k % n, k / n);
-            let kind = if b == 0 { Kind::Dummy } else if b == 1 { Kind::Wall } else { Kind::Fluid };
+            let kind = if b == 0 {
+                Kind::Dummy
+            } else if b == 1 {
+                Kind::Wall
+            } else {
+                Kind::Fluid
+            };
             let moves = kind == Kind::Fluid;
             x.push(Vector2::new(a as f64 * l0 + if moves { jitter() } else { 0.0 }, b as f64 * l0 + if moves { jitter() } else { 0.0 }));
             kinds.push(kind);
@@ -383,7 +395,10 @@ mod tests {
         let scale = 2.0 / c.lattice_sum;
         for (r, &k) in eq.particle_of.iter().enumerate() {
             for (q, &l) in eq.particle_of.iter().enumerate() {
-                let exact: f64 = (0..x.len()).filter(|&i| kinds[i].moves()).map(|i| scale * s[i] * dense_j(k as usize, i).dot(&dense_j(l as usize, i))).sum();
+                let exact: f64 = (0..x.len())
+                    .filter(|&i| kinds[i].moves())
+                    .map(|i| scale * s[i] * dense_j(k as usize, i).dot(&dense_j(l as usize, i)))
+                    .sum();
                 assert!((a[(r, q)] - exact).abs() <= 1e-12 * a[(r, r)], "({r}, {q}): {} vs {exact}", a[(r, q)]);
             }
         }

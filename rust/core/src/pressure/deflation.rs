@@ -19,9 +19,9 @@
 use super::matrix::SymmetricCsr;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::sparse::SparseColMatRef;
 use faer::sparse::SymbolicSparseColMatRef;
 use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
-use faer::sparse::SparseColMatRef;
 use faer::{Conj, MatMut, Par, Side};
 
 const UNASSIGNED: u32 = u32::MAX;
@@ -143,7 +143,8 @@ impl Deflation {
         slot.resize(m, 0);
         owner.clear();
         owner.resize(m, UNASSIGNED);
-        let (mut az_ptr, mut az_idx, mut az_val) = (std::mem::take(&mut self.az_ptr), std::mem::take(&mut self.az_idx), std::mem::take(&mut self.az_val));
+        let (mut az_ptr, mut az_idx, mut az_val) =
+            (std::mem::take(&mut self.az_ptr), std::mem::take(&mut self.az_idx), std::mem::take(&mut self.az_val));
         az_ptr.clear();
         az_idx.clear();
         az_val.clear();
@@ -259,14 +260,24 @@ impl Deflation {
             .map_err(|e| format!("the deflation's coarse matrix could not be analysed: {e:?}"))?;
         self.factor.clear();
         self.factor.resize(symbolic.len_val(), 0.0);
-        let scratch = symbolic.factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default()).or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
+        let scratch = symbolic
+            .factorize_numeric_llt_scratch::<f64>(Par::Seq, Default::default())
+            .or(symbolic.solve_in_place_scratch::<f64>(1, Par::Seq));
         let stack = self.stack.0.get_or_insert_with(|| MemBuffer::new(scratch));
         if stack.len() < scratch.unaligned_bytes_required() + scratch.align_bytes() {
             *stack = MemBuffer::new(scratch);
         }
         let e = SparseColMatRef::new(pattern, &self.e_val);
         symbolic
-            .factorize_numeric_llt::<f64>(&mut self.factor, e, Side::Lower, LltRegularization::default(), Par::Seq, MemStack::new(stack), Default::default())
+            .factorize_numeric_llt::<f64>(
+                &mut self.factor,
+                e,
+                Side::Lower,
+                LltRegularization::default(),
+                Par::Seq,
+                MemStack::new(stack),
+                Default::default(),
+            )
             .map_err(|e| format!("the deflation's coarse matrix is not positive definite ({m} aggregates): {e:?}"))?;
         self.symbolic = Some(std::sync::Arc::new(symbolic));
         self.coarse.clear();
@@ -283,7 +294,12 @@ impl Deflation {
         let symbolic = self.symbolic.as_ref().expect("rebuild first");
         let stack = self.stack.0.as_mut().expect("rebuild first");
         let m = self.coarse_n;
-        LltRef::new(symbolic, &self.factor).solve_in_place_with_conj(Conj::No, MatMut::from_column_major_slice_mut(&mut self.coarse, m, 1), Par::Seq, MemStack::new(stack));
+        LltRef::new(symbolic, &self.factor).solve_in_place_with_conj(
+            Conj::No,
+            MatMut::from_column_major_slice_mut(&mut self.coarse, m, 1),
+            Par::Seq,
+            MemStack::new(stack),
+        );
     }
 
     /// `v ← P v = v − A Z E⁻¹ Zᵀ v`; returns `pᵀ (P v)` (the CG's `pᵀ P A p` when `v = A p`).

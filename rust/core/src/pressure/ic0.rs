@@ -99,7 +99,8 @@ impl<T: FactorValue> IncompleteCholesky<T> {
     /// in 3-D this trades a few more iterations for a much cheaper factor.
     pub fn with_couplings(a: &SymmetricCsr, modification: f64, couplings: usize) -> Self {
         let empty = |skip| Rows { ptr: Vec::new(), skip, idx: Vec::new(), val: Vec::new() };
-        let mut factor = IncompleteCholesky { n: 0, inv_diag: Vec::new(), lower: empty(0), upper: empty(1), nnz: 0, scratch: Scratch::default() };
+        let mut factor =
+            IncompleteCholesky { n: 0, inv_diag: Vec::new(), lower: empty(0), upper: empty(1), nnz: 0, scratch: Scratch::default() };
         factor.refactor(a, modification, couplings);
         factor
     }
@@ -331,7 +332,14 @@ impl<T: FactorValue> IncompleteCholesky<T> {
     /// `r.len() = z.len() = n`; `lo_val`/`up_val` as long as the factor's; `dot` reads `x` at the
     /// indices given (all `< n`).
     #[inline(always)]
-    unsafe fn solve_dot_with<V: Copy + Into<f64>>(&self, lo_val: &[V], up_val: &[V], r: &[f64], z: &mut [f64], dot: impl Fn(&[u32], &[V], &[f64]) -> f64) -> f64 {
+    unsafe fn solve_dot_with<V: Copy + Into<f64>>(
+        &self,
+        lo_val: &[V],
+        up_val: &[V],
+        r: &[f64],
+        z: &mut [f64],
+        dot: impl Fn(&[u32], &[V], &[f64]) -> f64,
+    ) -> f64 {
         let (lo, up) = (&self.lower, &self.upper);
         debug_assert!(lo_val.len() == lo.val.len() && up_val.len() == up.val.len() && r.len() == self.n && z.len() == self.n);
         let mut rz = 0.0;

@@ -149,7 +149,16 @@ impl SymmetricCsr {
         #[cfg(target_arch = "x86_64")]
         if simd::has_avx2() {
             // SAFETY: the CPU has AVX2 and FMA; the invariants are those of the scalar loop below
-            return unsafe { simd::multiply_rows_dot_avx2(&self.row_ptr[first..first + y.len() + 1], &self.col_idx, &self.values, x, &x[first..first + y.len()], y) };
+            return unsafe {
+                simd::multiply_rows_dot_avx2(
+                    &self.row_ptr[first..first + y.len() + 1],
+                    &self.col_idx,
+                    &self.values,
+                    x,
+                    &x[first..first + y.len()],
+                    y,
+                )
+            };
         }
         let ptr = &self.row_ptr[first..first + y.len() + 1];
         let mut dot = 0.0;

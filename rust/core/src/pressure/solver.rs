@@ -73,7 +73,9 @@ impl SolverOptions {
     pub fn effective_preconditioner(&self, a: &SymmetricCsr) -> Preconditioner {
         let n = a.nrows();
         match (self.preconditioner, self.two_level_above) {
-            (Preconditioner::ModifiedIncompleteCholesky { .. }, Some(min)) if self.kernel == CgKernel::Fused && n >= min && a.nnz() <= TWO_LEVEL_MAX_ROW * n => {
+            (Preconditioner::ModifiedIncompleteCholesky { .. }, Some(min))
+                if self.kernel == CgKernel::Fused && n >= min && a.nnz() <= TWO_LEVEL_MAX_ROW * n =>
+            {
                 Preconditioner::TwoLevel
             }
             (p, _) => p,
@@ -268,7 +270,6 @@ fn fused_cg(
     Err(CgError::NoConvergence { abs_residual, rel_residual: abs_residual / b_norm })
 }
 
-
 /// Solves `A x = b` by preconditioned CG, starting from the `x` given (warm start).
 /// On failure `x` holds the last iterate and the error says why.
 pub fn solve(a: &SymmetricCsr, b: &[f64], x: &mut [f64], options: &SolverOptions, parallel: bool) -> Result<SolveStats, String> {
@@ -277,7 +278,14 @@ pub fn solve(a: &SymmetricCsr, b: &[f64], x: &mut [f64], options: &SolverOptions
 
 /// [`solve`] with the storage of `workspace` (kept between calls: no allocation once it has grown
 /// to the size). The same results.
-pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mut [f64], options: &SolverOptions, parallel: bool) -> Result<SolveStats, String> {
+pub fn solve_with(
+    workspace: &mut Workspace,
+    a: &SymmetricCsr,
+    b: &[f64],
+    x: &mut [f64],
+    options: &SolverOptions,
+    parallel: bool,
+) -> Result<SolveStats, String> {
     let n = b.len();
     assert_eq!(a.nrows(), n, "matrix and right-hand side differ in size");
     assert_eq!(x.len(), n, "matrix and solution differ in size");
@@ -311,9 +319,13 @@ pub fn solve_with(workspace: &mut Workspace, a: &SymmetricCsr, b: &[f64], x: &mu
     let result = match (options.kernel, preconditioner) {
         (CgKernel::Faer, Preconditioner::Jacobi) => run(Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), op, x, b, params),
         (CgKernel::Faer, Preconditioner::IncompleteCholesky) => run(IncompleteCholesky::<f32>::new(a, 0.0), op, x, b, params),
-        (CgKernel::Faer, Preconditioner::ModifiedIncompleteCholesky { omega }) => run(IncompleteCholesky::<f32>::with_couplings(a, omega, options.mic_couplings), op, x, b, params),
+        (CgKernel::Faer, Preconditioner::ModifiedIncompleteCholesky { omega }) => {
+            run(IncompleteCholesky::<f32>::with_couplings(a, omega, options.mic_couplings), op, x, b, params)
+        }
         (CgKernel::Faer, Preconditioner::TwoLevel) => unreachable!("refused above"),
-        (CgKernel::Fused, Preconditioner::Jacobi) => fused_cg(a, b, x, &Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), options, parallel, &mut workspace.vectors, None),
+        (CgKernel::Fused, Preconditioner::Jacobi) => {
+            fused_cg(a, b, x, &Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), options, parallel, &mut workspace.vectors, None)
+        }
         (CgKernel::Fused, preconditioner) => {
             // IC(0) factors all of A (no coupling budget), as `IncompleteCholesky::new`
             let (omega, couplings) = match preconditioner {
@@ -381,10 +393,13 @@ mod tests {
     fn cg_matches_sparse_cholesky_on_a_real_pressure_matrix() {
         let (a, b) = real_ppe(0.45e-9);
         let exact = a.to_faer().sp_cholesky(Side::Lower).expect("SPD").solve(faer::col::ColRef::from_slice(&b));
-        for (kernel, preconditioner) in [CgKernel::Faer, CgKernel::Fused].into_iter().flat_map(|k| {
-            [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }].map(|p| (k, p))
-        })
-        .chain([(CgKernel::Fused, Preconditioner::TwoLevel)])
+        for (kernel, preconditioner) in [CgKernel::Faer, CgKernel::Fused]
+            .into_iter()
+            .flat_map(|k| {
+                [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }]
+                    .map(|p| (k, p))
+            })
+            .chain([(CgKernel::Fused, Preconditioner::TwoLevel)])
         {
             let options = SolverOptions { preconditioner, kernel, rel_tolerance: 1e-10, max_iterations: 5000, ..Default::default() };
             let mut x = vec![0.0; b.len()];
@@ -412,8 +427,11 @@ mod tests {
         let scale = exact.iter().map(|v| v * v).sum::<f64>().sqrt();
         let mut iterations = vec![];
         for mic_couplings in [0, 32] {
-            for preconditioner in [Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }, Preconditioner::TwoLevel] {
-                let options = SolverOptions { preconditioner, rel_tolerance: 1e-10, max_iterations: 5000, mic_couplings, ..Default::default() };
+            for preconditioner in
+                [Preconditioner::IncompleteCholesky, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }, Preconditioner::TwoLevel]
+            {
+                let options =
+                    SolverOptions { preconditioner, rel_tolerance: 1e-10, max_iterations: 5000, mic_couplings, ..Default::default() };
                 let mut x = vec![0.0; b.len()];
                 let stats = solve(&a, &b, &mut x, &options, false).expect("converges");
                 assert!(stats.relative_residual <= 1e-10, "{stats:?}");
@@ -511,7 +529,10 @@ mod tests {
             let mic0 = iterations(Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 });
             assert!(ic0 < jacobi, "IC(0) {ic0} vs Jacobi {jacobi} iterations");
             assert!(mic0 < ic0, "MIC(0) {mic0} vs IC(0) {ic0} iterations");
-            println!("compressibility {compressibility:e}: Jacobi {jacobi}, IC(0) {ic0}, MIC(0) {mic0} iterations for {} unknowns", b.len());
+            println!(
+                "compressibility {compressibility:e}: Jacobi {jacobi}, IC(0) {ic0}, MIC(0) {mic0} iterations for {} unknowns",
+                b.len()
+            );
         }
     }
 
@@ -530,7 +551,11 @@ mod tests {
                 assert!(stats.relative_residual <= 1e-8 * 1.5, "{stats:?}");
                 stats.iterations
             };
-            rows.push((eq.rhs.len(), iterations(Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }), iterations(Preconditioner::TwoLevel)));
+            rows.push((
+                eq.rhs.len(),
+                iterations(Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }),
+                iterations(Preconditioner::TwoLevel),
+            ));
         }
         println!("unknowns, MIC(0), two-level iterations: {rows:?}");
         let growth = |k: usize, a: usize, b: usize| [rows[b].1, rows[b].2][k] as f64 / [rows[a].1, rows[a].2][k] as f64;
@@ -566,7 +591,9 @@ mod tests {
         // the faer kernel refuses the two-level preconditioner when it is asked for by name
         let (a, b) = real_ppe(0.45e-9);
         let mut x = vec![0.0; b.len()];
-        let err = solve(&a, &b, &mut x, &SolverOptions { preconditioner: Preconditioner::TwoLevel, kernel: CgKernel::Faer, ..options }, false).unwrap_err();
+        let err =
+            solve(&a, &b, &mut x, &SolverOptions { preconditioner: Preconditioner::TwoLevel, kernel: CgKernel::Faer, ..options }, false)
+                .unwrap_err();
         assert!(err.contains("fused"), "{err}");
     }
 
@@ -584,7 +611,8 @@ mod tests {
     fn non_convergence_is_reported_with_the_measured_residual() {
         let (a, b) = real_ppe(0.45e-9);
         let mut x = vec![0.0; b.len()];
-        let options = SolverOptions { preconditioner: Preconditioner::Jacobi, rel_tolerance: 1e-12, max_iterations: 3, ..Default::default() };
+        let options =
+            SolverOptions { preconditioner: Preconditioner::Jacobi, rel_tolerance: 1e-12, max_iterations: 3, ..Default::default() };
         let err = solve(&a, &b, &mut x, &options, false).unwrap_err();
         assert!(err.contains("did not reach"), "{err}");
     }
