@@ -25,7 +25,7 @@ def test_water_and_walls_are_on_one_hexagonal_lattice_with_one_particle_per_cell
     rows = np.unique(np.round(x[:, 1], 9))
     assert np.allclose(np.diff(rows), b)
     # along a row the particles are a apart, every other row shifted by a/2
-    for k, y in enumerate(rows[:4]):
+    for y in rows[:4]:
         xs = np.sort(x[np.isclose(x[:, 1], y), 0])
         assert np.allclose(np.diff(xs), a)
     shift = (np.sort(x[np.isclose(x[:, 1], rows[1]), 0])[0] - np.sort(x[np.isclose(x[:, 1], rows[0]), 0])[0]) % a
@@ -41,7 +41,10 @@ def test_the_simulation_takes_the_hexagonal_lattices_n0():
     # n0 of r_e = 2.1 l0: 6 w(a) + 6 w(√3 a) on the hexagonal lattice, 4 w(l0) + 4 w(√2 l0) + 4 w(2 l0)
     # on the square one
     a = np.sqrt(2 / np.sqrt(3))
-    w = lambda r: 2.1 / r - 1
+
+    def w(r):
+        return 2.1 / r - 1
+
     assert hexagonal.kernel["n0"] == pytest.approx(6 * w(a) + 6 * w(np.sqrt(3) * a), rel=1e-12)
     assert square.kernel["n0"] == pytest.approx(4 * w(1) + 4 * w(np.sqrt(2)) + 4 * w(2), rel=1e-12)
     # an interior water particle starts at n0

@@ -4,17 +4,22 @@
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any, Optional
 
 from .errors import invalid
 from .media import Medium
 from .scene import WALL, Box, Scene
 from .simulation import Simulation
 
+if TYPE_CHECKING:
+    import numpy as np
+
 G = 9.81
 
 
-def _check(positive: dict[str, Any], real: dict[str, Any] = {}, counts: dict[str, Any] = {}, optional: tuple[str, ...] = ()) -> None:
+def _check(
+    positive: dict[str, Any], real: Optional[dict[str, Any]] = None, counts: Optional[dict[str, Any]] = None, optional: tuple[str, ...] = ()
+) -> None:
     """The numeric arguments of a case: ``positive`` finite numbers > 0 (or None if named in
     ``optional``: the default), ``real`` finite numbers, ``counts`` integers ≥ 1 — else an
     InvalidParameterError naming one."""
@@ -24,10 +29,10 @@ def _check(positive: dict[str, Any], real: dict[str, Any] = {}, counts: dict[str
     for name, v in positive.items():
         if not ((v is None and name in optional) or (_is_real(v) and math.isfinite(v) and v > 0)):
             raise invalid(name, v, "a finite number > 0")
-    for name, v in real.items():
+    for name, v in (real or {}).items():
         if not (_is_real(v) and math.isfinite(v)):
             raise invalid(name, v, "a finite number")
-    for name, v in counts.items():
+    for name, v in (counts or {}).items():
         if not (isinstance(v, int) and not isinstance(v, bool) and v >= 1):
             raise invalid(name, v, "an integer ≥ 1")
 

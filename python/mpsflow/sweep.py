@@ -44,11 +44,14 @@ import os
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
-from typing import Any, Callable, Iterable, Mapping, Optional, Union
+from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Optional, Union
 
 import numpy as np
 
 from .errors import MpsError, invalid
+
+if TYPE_CHECKING:
+    from .scenefile import Case
 
 __all__ = ["sweep", "summary", "Table", "case_key", "case_functions", "describe"]
 
@@ -112,7 +115,6 @@ def describe(case: CaseLike) -> dict[str, Any]:
         if unknown:
             raise invalid("case keys", sorted(unknown), "only 'file' and 'until' with a scene file")
         return {"scenefile": c.to_dict(), "name": c.name, "until": float(until), "file": str(d["file"])}
-    from . import cases as _cases
 
     name = d["case"]
     if name not in case_functions():
@@ -267,7 +269,7 @@ def sweep(
         folder.mkdir(parents=True, exist_ok=True)
     rows: list[Optional[dict[str, Any]]] = [None] * len(descriptions)
     todo: list[int] = []
-    for k, (d, key) in enumerate(zip(descriptions, keys)):
+    for k, key in enumerate(keys):
         cached = _read_cache(folder, key)
         if cached is not None:
             rows[k] = {**cached, "cached": True}
