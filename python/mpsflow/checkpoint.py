@@ -90,7 +90,7 @@ def decode(data: Any) -> Any:
         if not module.startswith("mpsflow."):
             raise ValueError(f"class {data['__dataclass__']} is not one of mpsflow's")
         cls = getattr(importlib.import_module(module), name)
-        if not dataclasses.is_dataclass(cls):
+        if not (isinstance(cls, type) and dataclasses.is_dataclass(cls)):
             raise ValueError(f"{data['__dataclass__']} is not a dataclass")
         fields = {k: decode(v) for k, v in data["fields"].items()}
         init = {f.name for f in dataclasses.fields(cls) if f.init}
@@ -122,7 +122,7 @@ def write_members(path: str, members: dict[str, np.ndarray]) -> None:
     fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, **members)
+            np.savez(f, **members)  # type: ignore[arg-type]  # numpy's stub types the keywords as allow_pickle
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)

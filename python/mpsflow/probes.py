@@ -274,7 +274,7 @@ class SurfaceProfile(Probe):
     profile = True
     parameters = {"xs": ("floats", REQUIRED), "axis": ("int", 0), "band": ("float", None), "floor": ("float", 0.0)}
 
-    def __init__(self, xs: Sequence[float], axis: int = 0, band: Optional[float] = None, floor: float = 0.0,
+    def __init__(self, xs: "Sequence[float] | np.ndarray", axis: int = 0, band: Optional[float] = None, floor: float = 0.0,
                  name: str = "surface_profile") -> None:
         super().__init__()
         self.xs = np.asarray(xs, dtype=float)
@@ -321,13 +321,15 @@ class HydraulicGradient(Probe):
         """From plain data: ``length``, ``downstream`` (x of the downstream section), either
         ``upstream`` (a depth [m]) or ``upstream_x`` (x of the upstream section), and the
         sections' ``axis``, ``band``, ``floor``."""
-        p = dict(params)
+        p: dict[str, Any] = dict(params)
         if ("upstream" in p) == ("upstream_x" in p):
             raise invalid("upstream", p.get("upstream", p.get("upstream_x")), "either upstream (a depth in m) or upstream_x (a section's x)")
-        section = {k: p.pop(k) for k in ("axis", "band", "floor") if k in p}
+        section: dict[str, Any] = {k: p.pop(k) for k in ("axis", "band", "floor") if k in p}
         downstream = Depth(p.pop("downstream"), **section)
         upstream = Depth(p.pop("upstream_x"), **section) if "upstream_x" in p else float(p.pop("upstream"))
-        return cls(upstream, downstream, **p, **({} if name is None else {"name": name}))
+        if name is not None:
+            p["name"] = name
+        return cls(upstream, downstream, **p)
 
     @property
     def params(self) -> dict:

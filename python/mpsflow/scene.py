@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Optional, Sequence
+from typing import Any, Optional, Sequence
 
 import numpy as np
 
@@ -21,7 +21,7 @@ def _is_real(v: object) -> bool:
     return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
 
 
-def _finite(name: str, v: object, allowed: str = "a finite number") -> float:
+def _finite(name: str, v: Any, allowed: str = "a finite number") -> float:
     """``v`` as a float, or an :class:`InvalidParameterError` naming ``name``."""
     if not (_is_real(v) and math.isfinite(v)):
         raise invalid(name, v, allowed)
@@ -159,10 +159,10 @@ class Scene:
             self._check(self.domain)
         zones = list(self.zones)
         self.zones = []
-        for item in zones:
-            if not (isinstance(item, (tuple, list)) and len(item) == 2):
-                raise invalid("zones", item, "(shape, Medium) pairs")
-            self.add_porous_zone(*item)
+        for zone in zones:
+            if not (isinstance(zone, (tuple, list)) and len(zone) == 2):
+                raise invalid("zones", zone, "(shape, Medium) pairs")
+            self.add_porous_zone(*zone)
         if self.inflow is not None:
             buffer_keys = {"kind", "x", "level", "floor", "side", "length", "speed", "across"}
             if isinstance(self.inflow, dict) and self.inflow.get("kind") == "buffer":
@@ -323,7 +323,7 @@ class Scene:
         speed = float("nan") if f["speed"] is None else f["speed"]
         return ("buffer", [0.0, f["x"], sign, f["length"], f["level"], speed])
 
-    def _check_level(self, region: Box, level: object) -> None:
+    def _check_level(self, region: Box, level: Any) -> None:
         if not (_is_real(level) and region.lo[-1] + 2 * self.spacing <= level <= region.hi[-1]):
             raise invalid("level", level, f"a level inside the reservoir, at least 2 spacings above its floor ({region.lo[-1]} m)")
 
@@ -351,7 +351,7 @@ class Scene:
         self.domain = self._check(box)
         return self
 
-    def build(self) -> dict[str, np.ndarray]:
+    def build(self) -> dict[str, Any]:
         """The particles: ``positions`` (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``,
         ``solids`` (M, 2 dim), ``lattice`` (the hexagonal packing's spacings (a, b), or None)."""
         if not self.shapes:
