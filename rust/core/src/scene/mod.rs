@@ -9,6 +9,9 @@ use crate::neighbors::NeighborList;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
 
+pub mod description;
+pub use description::SceneDescription;
+
 /// Everything the engine needs to know about a scene. Build it (the Python `Scene` does), then
 /// [`Scene::validate`] it; `Simulation::new` validates again.
 #[derive(Debug, Clone)]
@@ -261,6 +264,13 @@ impl<const D: usize> SceneBuilder<D> {
         let face = if side > 0.0 { region.lo[axis] } else { region.hi[axis] };
         let length = region.hi[axis] - region.lo[axis];
         self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed }));
+        self
+    }
+
+    /// Sets the inflow as given (its particles or water are added as shapes: see
+    /// [`SceneBuilder::add_reservoir`] and [`SceneBuilder::add_inflow_buffer`] for the forms that add them).
+    pub fn inflow(&mut self, inflow: Inflow<D>) -> &mut Self {
+        self.inflow = Some(inflow);
         self
     }
 
