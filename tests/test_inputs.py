@@ -99,22 +99,28 @@ def test_a_scene_without_water_is_rejected():
         mf.Simulation(scene, dt=1e-3)
 
 
-def test_core_rejects_bad_arrays():
+def test_core_rejects_bad_scene_descriptions():
+    # the engine takes the scene as one description (Scene.description()); what it refuses, it
+    # names: the field, the value and what is allowed
     core = mf._core
-    x = np.zeros((3, 2))
-    kinds = np.zeros(3, dtype=np.uint8)
-    solids = np.zeros((0, 4))
-    args = (2, 0.01, x, kinds, [0, 0], [1, 1], [False, False], solids, True, 1e-3)
-    with pytest.raises(ValueError, match="positions"):
-        core.Simulation(2, 0.01, np.zeros((3, 3)), kinds, [0, 0], [1, 1], [False, False], solids, True, 1e-3)
-    with pytest.raises(ValueError, match="kinds"):
-        core.Simulation(2, 0.01, x, np.zeros(2, dtype=np.uint8), [0, 0], [1, 1], [False, False], solids, True, 1e-3)
-    with pytest.raises(ValueError, match="kinds\\[1\\]"):
-        core.Simulation(2, 0.01, x, np.array([0, 9, 0], dtype=np.uint8), [0, 0], [1, 1], [False, False], solids, True, 1e-3)
-    bad = np.array([[0.1, 0.1], [np.nan, 0.2], [0.3, 0.3]])
-    with pytest.raises(ValueError, match="positions\\[1\\]"):
-        core.Simulation(2, 0.01, bad, kinds, [0, 0], [1, 1], [False, False], solids, True, 1e-3)
-    del args
+    good = small_scene().description()
+    core.build_scene(good)  # the reference: accepted
+
+    def refused(match, **change):
+        d = {**good, **change}
+        with pytest.raises(mf.InvalidParameterError, match=match):
+            core.Simulation(d, 1e-3)
+        with pytest.raises(mf.InvalidParameterError, match=match):
+            core.build_scene(d)
+
+    refused("box lo", shapes=[{"kind": "water", "lo": [0, 0, 0], "hi": [0.1, 0.1]}])
+    refused("scene", shapes=[{"kind": "lava", "lo": [0, 0], "hi": [0.1, 0.1]}])  # unknown kind
+    refused("scene", spacnig=0.01)  # unknown field
+    refused("scene", spacing="0.01")  # wrong type
+    refused("spacing", spacing=-0.01)
+    refused("dim", dim=4)
+    refused("positions\\[", shapes=[{"kind": "water", "lo": [0, 0], "hi": [0.1, 0.1]}] * 2)  # two shapes on one another
+    refused("inflow axis", inflow={"kind": "buffer", "axis": 1, "face": 0.1, "side": 1.0, "length": 0.04, "level": 0.1, "speed": None})
 
 
 def test_unstable_run_stops_with_step_time_particle_and_keeps_last_good_state():

@@ -36,11 +36,12 @@ def test_shipped_file_builds_the_particles_and_numerics_of_its_case_function(nam
     np.testing.assert_allclose(b["domain_lo"], a["domain_lo"], rtol=0, atol=1e-12)
     np.testing.assert_allclose(b["domain_hi"], a["domain_hi"], rtol=0, atol=1e-12)
     # zones, media, inflow, outflow, periodic axes: the same up to the rounding of decimal input
-    media_a, zones_a = sim.scene.porous_inputs()
-    media_b, zones_b = case.scene.porous_inputs()
-    assert media_a == media_b
-    assert [(k, i) for k, _, i in zones_a] == [(k, i) for k, _, i in zones_b]
-    for (_, ca, _), (_, cb, _) in zip(zones_a, zones_b):
+    zones_a, zones_b = sim.scene.description()["zones"], case.scene.description()["zones"]
+    assert [z["medium"] for z in zones_a] == [z["medium"] for z in zones_b]
+    assert [z["shape"]["kind"] for z in zones_a] == [z["shape"]["kind"] for z in zones_b]
+    for za, zb in zip(zones_a, zones_b):
+        ca = [v for key in ("lo", "hi", "vertices") for v in np.ravel(za["shape"].get(key, []))]
+        cb = [v for key in ("lo", "hi", "vertices") for v in np.ravel(zb["shape"].get(key, []))]
         np.testing.assert_allclose(cb, ca, rtol=0, atol=1e-12)
     assert (sim.scene.inflow is None) == (case.scene.inflow is None)
     if sim.scene.inflow is not None:
@@ -93,7 +94,7 @@ def test_round_trip_builder_to_toml_to_scene_builds_identical_particles(tmp_path
         assert np.array_equal(a[key], b[key]), key
     assert case.scene.shapes == scene.shapes
     assert case.scene.zones == scene.zones  # the media compare equal field by field, names included
-    assert case.scene.porous_inputs() == scene.porous_inputs()
+    assert case.scene.description() == scene.description()  # what the engine is given
     assert case.scene.inflow == scene.inflow and case.scene.outflow == scene.outflow
     assert case.scene.domain == scene.domain and case.scene.periodic == scene.periodic
     assert case.dt == 7e-4 and case.options == OPTIONS
@@ -153,7 +154,7 @@ def test_round_trip_of_a_buffer_inflow_and_its_inflow_shape():
         case = sf.loads(text)
         assert case.scene.inflow == scene.inflow  # the optional keys back as None
         assert case.scene.shapes == scene.shapes
-        np.testing.assert_equal(case.scene.inflow_input(), scene.inflow_input())  # NaN: speed extrapolated
+        assert case.scene.description()["inflow"] == scene.description()["inflow"]  # speed None: extrapolated
         a, b = scene.build(), case.scene.build()
         for key in a:
             assert np.array_equal(a[key], b[key]), key

@@ -8,25 +8,7 @@ import numpy.typing as npt
 class Simulation:
     """The engine: one scene with fixed parameters. Arrays in and out are copies."""
 
-    def __init__(
-        self,
-        dim: int,
-        spacing: float,
-        positions: npt.NDArray[np.float64],
-        kinds: npt.NDArray[np.uint8],
-        domain_lo: Sequence[float],
-        domain_hi: Sequence[float],
-        periodic: Sequence[bool],
-        solids: npt.NDArray[np.float64],
-        free_surface: bool,
-        dt: float,
-        media: Sequence[tuple[float, float, float, float]] = ...,
-        zones: Sequence[tuple[str, Sequence[float], int]] = ...,
-        inflow: Optional[tuple[str, Sequence[float]]] = ...,
-        outflow: Optional[tuple[int, float, float]] = ...,
-        packing: Optional[tuple[float, float]] = ...,
-        **options: Any,
-    ) -> None: ...
+    def __init__(self, scene: dict[str, Any], dt: float, **options: Any) -> None: ...
     def step(self, n: int) -> None:
         """Advances ``n`` steps with the GIL released; Ctrl-C stops between steps."""
     @property
@@ -80,17 +62,7 @@ class Simulation:
     def restore(self, state: dict[str, Any]) -> None:
         """Puts back a ``state()`` of a simulation of the same scene and parameters."""
 
-def build_particles(
-    dim: int,
-    spacing: float,
-    layers: int,
-    shapes: list[tuple[str, list[float], list[float]]],
-    periodic: list[Optional[tuple[float, float]]],
-    domain: Optional[tuple[list[float], list[float]]] = None,
-    packing: str = "square",
-) -> tuple[
-    npt.NDArray[np.float64], npt.NDArray[np.uint8], list[float], list[float], npt.NDArray[np.float64],
-    Optional[tuple[float, float]],
-]:
-    """Particles of a scene built from shapes ('water', 'solid', 'tank', 'open_tank') on the square or
-    hexagonal lattice; the last item is the hexagonal lattice's spacings (a, b), or None."""
+def build_scene(scene: dict[str, Any]) -> dict[str, Any]:
+    """The particles of a scene description (``mpsflow.Scene.description()``): ``positions``
+    (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``, ``solids`` (M, 2 dim) and ``lattice``
+    (the hexagonal packing's spacings (a, b), or None)."""

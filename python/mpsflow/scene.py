@@ -232,20 +232,6 @@ class Scene:
         self.zones.append((shape, medium))
         return self
 
-    def porous_inputs(self) -> tuple[list[tuple[float, float, float, float]], list[tuple[str, list[float], int]]]:
-        """Media (n, a, b, γ) and zones (kind, coordinates, medium index from 1) for the engine."""
-        media: list[Medium] = []
-        zones = []
-        for shape, medium in self.zones:
-            if medium not in media:
-                media.append(medium)
-            index = media.index(medium) + 1
-            if isinstance(shape, Box):
-                zones.append(("box", list(shape.lo) + list(shape.hi), index))
-            else:
-                zones.append(("polygon", [c for p in shape.vertices for c in p], index))
-        return [(m.porosity, m.a, m.b, m.gamma) for m in media], zones
-
     def add_reservoir(self, region: Box, level: float) -> "Scene":
         """The inflow: a reservoir of free water filling ``region`` up to ``level`` [m], held at that
         level — whenever the surface has dropped a spacing somewhere, water is added on top (the
@@ -312,17 +298,6 @@ class Scene:
         }
         return self
 
-    def inflow_input(self) -> Optional[tuple[str, list[float]]]:
-        """The inflow as the engine takes it."""
-        f = self.inflow
-        if f is None:
-            return None
-        if f["kind"] == "reservoir":
-            return ("reservoir", list(f["lo"]) + list(f["hi"]) + [f["level"]])
-        sign = 1.0 if f["side"] == "right" else -1.0
-        speed = float("nan") if f["speed"] is None else f["speed"]
-        return ("buffer", [0.0, f["x"], sign, f["length"], f["level"], speed])
-
     def _check_level(self, region: Box, level: Any) -> None:
         if not (_is_real(level) and region.lo[-1] + 2 * self.spacing <= level <= region.hi[-1]):
             raise invalid("level", level, f"a level inside the reservoir, at least 2 spacings above its floor ({region.lo[-1]} m)")
@@ -351,20 +326,47 @@ class Scene:
         self.domain = self._check(box)
         return self
 
-    def build(self) -> dict[str, Any]:
-        """The particles: ``positions`` (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``,
-        ``solids`` (M, 2 dim), ``lattice`` (the hexagonal packing's spacings (a, b), or None)."""
+    def description(self) -> dict[str, Any]:
+        """The scene as plain data, the form the engine takes (mpsflow-core's ``SceneDescription``):
+        ``spacing``, ``dim``, ``wall_layers``, ``free_surface``, ``packing``, ``shapes`` (``kind``,
+        ``lo``, ``hi``), ``periodic`` (per axis None or [lo, hi]), ``domain`` (None or ``lo``,
+        ``hi``), ``zones`` (``shape`` — a box or polygon — and ``medium``: porosity, a, b, gamma),
+        ``inflow`` (None, a ``reservoir`` or a ``buffer``) and ``outflow``. Only the engine turns it
+        into particles."""
         if not self.shapes:
             raise invalid("scene", "no shapes", "at least one water block (add_water)")
-        domain = None if self.domain is None else (list(self.domain.lo), list(self.domain.hi))
-        positions, kinds, lo, hi, solids, lattice = _core.build_particles(
-            self.dim,
-            self.spacing,
-            self.wall_layers,
-            [(what, list(b.lo), list(b.hi)) for what, b in self.shapes],
-            list(self.periodic),
-            domain,
-            self.packing,
-        )
-        return {"positions": positions, "kinds": kinds, "domain_lo": np.array(lo), "domain_hi": np.array(hi), "solids": solids,
-                "lattice": lattice}
+
+        def box(b: Box) -> dict[str, list[float]]:
+            return {"lo": [float(v) for v in b.lo], "hi": [float(v) for v in b.hi]}
+
+        zones = []
+        for shape, medium in self.zones:
+            region = {"kind": "box", **box(shape)} if isinstance(shape, Box) else {"kind": "polygon", "vertices": [list(v) for v in shape.vertices]}
+            zones.append({"shape": region, "medium": {k: float(getattr(medium, k)) for k in ("porosity", "a", "b", "gamma")}})
+        inflow: Optional[dict[str, Any]] = None
+        f = self.inflow
+        if f is not None and f["kind"] == "reservoir":
+            inflow = {"kind": "reservoir", "lo": list(f["lo"]), "hi": list(f["hi"]), "level": f["level"]}
+        elif f is not None:
+            sign = 1.0 if f["side"] == "right" else -1.0
+            inflow = {"kind": "buffer", "axis": 0, "face": f["x"], "side": sign, "length": f["length"], "level": f["level"], "speed": f["speed"]}
+        outflow = None if self.outflow is None else {k: self.outflow[k] for k in ("axis", "position", "side")}
+        return {
+            "spacing": self.spacing,
+            "dim": self.dim,
+            "wall_layers": self.wall_layers,
+            "free_surface": self.free_surface,
+            "packing": self.packing,
+            "shapes": [{"kind": what, **box(b)} for what, b in self.shapes],
+            "periodic": [None if p is None else [float(p[0]), float(p[1])] for p in self.periodic],
+            "domain": None if self.domain is None else box(self.domain),
+            "zones": zones,
+            "inflow": inflow,
+            "outflow": outflow,
+        }
+
+    def build(self) -> dict[str, Any]:
+        """The particles, as the engine makes them from :meth:`description`: ``positions`` (N, dim),
+        ``kinds`` (N,), ``domain_lo``, ``domain_hi``, ``solids`` (M, 2 dim), ``lattice`` (the
+        hexagonal packing's spacings (a, b), or None)."""
+        return _core.build_scene(self.description())

@@ -119,26 +119,7 @@ class Simulation:
         self.scene = scene
         # what a checkpoint needs to make this simulation again (the scene as it is now)
         self._init_args = (copy.deepcopy(scene), float(dt), dict(options))
-        built = scene.build()
-        media, zones = scene.porous_inputs()
-        self._engine = _core.Simulation(
-            scene.dim,
-            scene.spacing,
-            np.ascontiguousarray(built["positions"], dtype=float),
-            np.ascontiguousarray(built["kinds"], dtype=np.uint8),
-            [float(v) for v in built["domain_lo"]],
-            [float(v) for v in built["domain_hi"]],
-            [p is not None for p in scene.periodic],
-            np.ascontiguousarray(built["solids"], dtype=float).reshape(-1, 2 * scene.dim),
-            bool(scene.free_surface),
-            float(dt),
-            media,
-            zones,
-            scene.inflow_input(),
-            None if scene.outflow is None else (scene.outflow["axis"], scene.outflow["position"], scene.outflow["side"]),
-            built["lattice"],
-            **options,
-        )
+        self._engine = _core.Simulation(scene.description(), float(dt), **options)
 
     # --- state ---------------------------------------------------------------------------
     @property

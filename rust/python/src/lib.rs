@@ -1,20 +1,19 @@
 //! Python binding of mpsflow-core: converts and validates, nothing else. The physics is in the core.
 
-use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
 use mpsflow_core::effects::collision::Collision;
-use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
+use mpsflow_core::effects::porous::Resistance;
 use mpsflow_core::kernel::Packing;
 use mpsflow_core::operators::GradientReference;
 use mpsflow_core::pressure::solver::{CgKernel, DEFAULT_TWO_LEVEL_UNKNOWNS, Preconditioner, SolveStats};
 use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
-use mpsflow_core::scene::SceneBuilder;
+use mpsflow_core::scene::SceneDescription;
 use mpsflow_core::simulation::State;
-use mpsflow_core::{Aabb, Domain, Kind, MpsError, Parameters, Particles, Scene, probes};
+use mpsflow_core::{Kind, MpsError, Parameters, Scene, probes};
 use nalgebra::SVector;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::PyDict;
 
 /// Raises the matching exception of `mpsflow.errors` (the one hierarchy under `mpsflow.MpsError`).
 fn to_py(py: Python<'_>, e: MpsError) -> PyErr {
@@ -362,110 +361,9 @@ macro_rules! with_sim {
     };
 }
 
-fn scene<const D: usize>(
-    spacing: f64,
-    positions: &PyReadonlyArray2<'_, f64>,
-    kinds: &PyReadonlyArray1<'_, u8>,
-    domain: (Vec<f64>, Vec<f64>),
-    periodic: Vec<bool>,
-    solids: &PyReadonlyArray2<'_, f64>,
-    free_surface: bool,
-    media: &[(f64, f64, f64, f64)],
-    zones: &[(String, Vec<f64>, u16)],
-    inflow: Option<(String, Vec<f64>)>,
-    outflow: Option<(usize, f64, f64)>,
-    packing: Option<(f64, f64)>,
-) -> PyResult<Scene<D>> {
-    let position = vectors::<D>("positions", positions, None)?;
-    let n = position.len();
-    let kinds = kinds.as_array();
-    if kinds.len() != n {
-        return Err(invalid("kinds", format!("an array of length {}", kinds.len()), &format!("length {n} (one per particle)")));
-    }
-    let kind = kinds
-        .iter()
-        .enumerate()
-        .map(|(i, &k)| Kind::from_code(k).ok_or_else(|| invalid(&format!("kinds[{i}]"), k, "0 (fluid), 1 (wall), 2 (dummy) or 3 (inflow)")))
-        .collect::<PyResult<Vec<_>>>()?;
-    if periodic.len() != D {
-        return Err(invalid("periodic", format!("{periodic:?}"), &format!("{D} flags")));
-    }
-    let solid_rows = solids.shape()[0];
-    if solids.shape()[1] != 2 * D {
-        return Err(invalid("solids", format!("an array of shape {:?}", solids.shape()), &format!("shape (M, {}) : lo then hi", 2 * D)));
-    }
-    let s = solids.as_array();
-    let solids = (0..solid_rows)
-        .map(|r| {
-            let row: Vec<f64> = s.row(r).iter().copied().collect();
-            Aabb::new(SVector::from_column_slice(&row[..D]), SVector::from_column_slice(&row[D..]))
-        })
-        .collect();
-    let mut flags = [false; D];
-    flags.copy_from_slice(&periodic);
-    let particles = Particles { velocity: vec![SVector::zeros(); n], pressure: vec![0.0; n], medium: vec![0; n], position, kind };
-    let mut all_media = vec![Medium::FREE_WATER];
-    all_media.extend(media.iter().map(|&(porosity, a, b, gamma)| Medium { porosity, a, b, gamma }));
-    let zones = zones
-        .iter()
-        .enumerate()
-        .map(|(k, (what, coords, medium))| {
-            let shape = match what.as_str() {
-                "box" if coords.len() == 2 * D => {
-                    ZoneShape::Box(Aabb::new(SVector::from_column_slice(&coords[..D]), SVector::from_column_slice(&coords[D..])))
-                }
-                "polygon" if coords.len() % 2 == 0 => ZoneShape::Polygon(coords.chunks(2).map(|c| [c[0], c[1]]).collect()),
-                _ => {
-                    return Err(invalid(
-                        &format!("zones[{k}]"),
-                        format!("{what} with {} coordinates", coords.len()),
-                        "a box (lo then hi) or a 2-D polygon (x, y pairs)",
-                    ));
-                }
-            };
-            Ok(PorousZone { shape, medium: *medium })
-        })
-        .collect::<PyResult<Vec<_>>>()?;
-    Ok(Scene {
-        spacing,
-        packing: packing.map_or(Packing::Square, |(a, b)| Packing::Hexagonal { a, b }),
-        particles,
-        domain: Domain::new(Aabb::new(vector("domain_lo", &domain.0)?, vector("domain_hi", &domain.1)?), flags),
-        solids,
-        free_surface,
-        media: all_media,
-        zones,
-        inflow: match inflow {
-            None => None,
-            // reservoir: lo, hi, level
-            Some((kind, v)) if kind == "reservoir" && v.len() == 2 * D + 1 => Some(Inflow::Reservoir(Reservoir {
-                region: Aabb::new(vector("reservoir lo", &v[..D])?, vector("reservoir hi", &v[D..2 * D])?),
-                level: v[2 * D],
-            })),
-            // buffer: axis, face, side, length, level, speed (NaN: extrapolated)
-            Some((kind, v)) if kind == "buffer" && v.len() == 6 => {
-                if !(v[0] >= 0.0 && v[0].fract() == 0.0 && v[0] < (D - 1) as f64) {
-                    return Err(invalid("inflow axis", v[0], &format!("a horizontal axis index below {}", D - 1)));
-                }
-                Some(Inflow::Buffer(InflowBuffer {
-                    axis: v[0] as usize,
-                    face: v[1],
-                    side: v[2],
-                    length: v[3],
-                    level: v[4],
-                    speed: (!v[5].is_nan()).then_some(v[5]),
-                }))
-            }
-            Some((kind, v)) => {
-                return Err(invalid(
-                    "inflow",
-                    format!("{kind} with {} numbers", v.len()),
-                    &format!("('reservoir', lo + hi + [level]) or ('buffer', [axis, face, side, length, level, speed])"),
-                ));
-            }
-        },
-        outflow: outflow.map(|(axis, position, side)| Outflow { axis, position, side }),
-    })
+/// The scene dict of `mpsflow.Scene.description()` as the core's [`SceneDescription`] (serde).
+fn scene_description(scene: &Bound<'_, PyAny>) -> PyResult<SceneDescription> {
+    pythonize::depythonize(scene).map_err(|e| invalid("scene", e, "a scene description (mpsflow.Scene.description())"))
 }
 
 /// The engine: a simulation of one scene with fixed parameters.
@@ -477,67 +375,17 @@ struct Simulation {
 #[pymethods]
 impl Simulation {
     #[new]
-    #[pyo3(signature = (dim, spacing, positions, kinds, domain_lo, domain_hi, periodic, solids, free_surface, dt, media=Vec::new(), zones=Vec::new(), inflow=None, outflow=None, packing=None, **options))]
-    #[allow(clippy::too_many_arguments)]
-    fn new(
-        py: Python<'_>,
-        dim: usize,
-        spacing: f64,
-        positions: PyReadonlyArray2<'_, f64>,
-        kinds: PyReadonlyArray1<'_, u8>,
-        domain_lo: Vec<f64>,
-        domain_hi: Vec<f64>,
-        periodic: Vec<bool>,
-        solids: PyReadonlyArray2<'_, f64>,
-        free_surface: bool,
-        dt: f64,
-        media: Vec<(f64, f64, f64, f64)>,
-        zones: Vec<(String, Vec<f64>, u16)>,
-        inflow: Option<(String, Vec<f64>)>,
-        outflow: Option<(usize, f64, f64)>,
-        packing: Option<(f64, f64)>,
-        options: Option<&Bound<'_, PyDict>>,
-    ) -> PyResult<Self> {
-        let engine = match dim {
+    #[pyo3(signature = (scene, dt, **options))]
+    fn new(py: Python<'_>, scene: &Bound<'_, PyAny>, dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
+        let description = scene_description(scene)?;
+        let engine = match description.dim {
             2 => Engine::D2(
-                mpsflow_core::Simulation::new(
-                    scene::<2>(
-                        spacing,
-                        &positions,
-                        &kinds,
-                        (domain_lo, domain_hi),
-                        periodic,
-                        &solids,
-                        free_surface,
-                        &media,
-                        &zones,
-                        inflow,
-                        outflow,
-                        packing,
-                    )?,
-                    parameters::<2>(dt, options)?,
-                )
-                .map_err(|e| to_py(py, e))?,
+                mpsflow_core::Simulation::new(description.build::<2>().map_err(|e| to_py(py, e))?, parameters::<2>(dt, options)?)
+                    .map_err(|e| to_py(py, e))?,
             ),
             3 => Engine::D3(
-                mpsflow_core::Simulation::new(
-                    scene::<3>(
-                        spacing,
-                        &positions,
-                        &kinds,
-                        (domain_lo, domain_hi),
-                        periodic,
-                        &solids,
-                        free_surface,
-                        &media,
-                        &zones,
-                        inflow,
-                        outflow,
-                        packing,
-                    )?,
-                    parameters::<3>(dt, options)?,
-                )
-                .map_err(|e| to_py(py, e))?,
+                mpsflow_core::Simulation::new(description.build::<3>().map_err(|e| to_py(py, e))?, parameters::<3>(dt, options)?)
+                    .map_err(|e| to_py(py, e))?,
             ),
             other => return Err(invalid("dim", other, "2 or 3")),
         };
@@ -805,102 +653,29 @@ fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> 
     })
 }
 
-/// The most particles a scene may have (what `build_particles` makes).
-const MAX_PARTICLES: usize = 20_000_000;
-
-/// Builds the particles of a scene from shapes: `shapes` is a list of (what, lo, hi) with what in
-/// "water", "solid", "tank", "open_tank". Returns (positions, kinds, domain_lo, domain_hi, solids).
+/// The particles of a scene description: a dict of `positions` (N, dim), `kinds` (N,),
+/// `domain_lo`, `domain_hi`, `solids` (M, 2 dim) and `lattice` (the hexagonal packing's spacings
+/// (a, b), or None).
 #[pyfunction]
-#[pyo3(signature = (dim, spacing, layers, shapes, periodic, domain=None, packing="square"))]
-#[allow(clippy::type_complexity)]
-fn build_particles<'py>(
-    py: Python<'py>,
-    dim: usize,
-    spacing: f64,
-    layers: usize,
-    shapes: &Bound<'py, PyList>,
-    periodic: Vec<Option<(f64, f64)>>,
-    domain: Option<(Vec<f64>, Vec<f64>)>,
-    packing: &str,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)> {
-    #[allow(clippy::type_complexity)]
-    fn build<'py, const D: usize>(
-        py: Python<'py>,
-        spacing: f64,
-        layers: usize,
-        shapes: &Bound<'py, PyList>,
-        periodic: Vec<Option<(f64, f64)>>,
-        domain: Option<(Vec<f64>, Vec<f64>)>,
-        hexagonal: bool,
-    ) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<u8>>, Vec<f64>, Vec<f64>, Bound<'py, PyArray2<f64>>, Option<(f64, f64)>)>
-    {
-        let mut b = SceneBuilder::<D>::new(spacing, layers);
-        if periodic.len() != D {
-            return Err(invalid("periodic", format!("{periodic:?}"), &format!("{D} entries")));
-        }
-        for (k, p) in periodic.iter().enumerate() {
-            if let Some((lo, hi)) = p {
-                b.periodic(k, *lo, *hi);
-            }
-        }
-        if hexagonal {
-            b.hexagonal_packing();
-        }
-        if let Some((lo, hi)) = domain {
-            b.domain(Aabb::new(vector("domain lo", &lo)?, vector("domain hi", &hi)?));
-        }
-        let mut total = 0.0;
-        for item in shapes.iter() {
-            let (what, lo, hi): (String, Vec<f64>, Vec<f64>) = item
-                .extract()
-                .map_err(|_| invalid("shape", item.to_string(), "a tuple (what, lo, hi) of a name and two coordinate lists"))?;
-            let bx = Aabb::new(vector("box lo", &lo)?, vector("box hi", &hi)?);
-            // count the lattice points before making them: a huge box must not exhaust memory
-            let margin = if what.contains("tank") { 2.0 * layers as f64 * spacing } else { 0.0 };
-            total += (0..D).map(|k| ((bx.hi[k] - bx.lo[k] + margin) / spacing).ceil().max(0.0)).product::<f64>();
-            if total.is_nan() || total > MAX_PARTICLES as f64 {
-                return Err(invalid(
-                    "scene",
-                    format!("about {total:.3e} particles"),
-                    &format!("at most {MAX_PARTICLES} particles: smaller boxes or a larger spacing"),
-                ));
-            }
-            match what.as_str() {
-                "water" => b.add_water(bx),
-                "solid" => b.add_solid(bx),
-                "tank" => b.add_tank(bx, false),
-                "open_tank" => b.add_tank(bx, true),
-                "inflow" => b.fill(bx, Kind::Inflow),
-                other => return Err(invalid("shape", other, "'water', 'solid', 'tank', 'open_tank' or 'inflow'")),
-            };
-        }
-        let scene = b.build().map_err(|e| to_py(py, e))?;
-        let kinds: Vec<u8> = scene.particles.kind.iter().map(|&k| k as u8).collect();
+fn build_scene<'py>(py: Python<'py>, scene: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
+    fn arrays<'py, const D: usize>(py: Python<'py>, scene: &Scene<D>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        d.set_item("positions", to_array2(py, &scene.particles.position))?;
+        d.set_item("kinds", scene.particles.kind.iter().map(|&k| k as u8).collect::<Vec<u8>>().into_pyarray(py))?;
+        d.set_item("domain_lo", scene.domain.bounds.lo.as_slice().to_vec().into_pyarray(py))?;
+        d.set_item("domain_hi", scene.domain.bounds.hi.as_slice().to_vec().into_pyarray(py))?;
         let solids: Vec<f64> = scene.solids.iter().flat_map(|s| s.lo.iter().chain(s.hi.iter()).copied().collect::<Vec<_>>()).collect();
-        let m = scene.solids.len();
-        Ok((
-            to_array2(py, &scene.particles.position),
-            kinds.into_pyarray(py),
-            scene.domain.bounds.lo.as_slice().to_vec(),
-            scene.domain.bounds.hi.as_slice().to_vec(),
-            Array2::from_shape_vec((m, 2 * D), solids).expect("shape").into_pyarray(py),
-            match scene.packing {
-                Packing::Square => None,
-                Packing::Hexagonal { a, b } => Some((a, b)),
-            },
-        ))
+        d.set_item("solids", Array2::from_shape_vec((scene.solids.len(), 2 * D), solids).expect("shape").into_pyarray(py))?;
+        match scene.packing {
+            Packing::Square => d.set_item("lattice", py.None())?,
+            Packing::Hexagonal { a, b } => d.set_item("lattice", (a, b))?,
+        }
+        Ok(d)
     }
-    if !(spacing.is_finite() && spacing > 0.0) {
-        return Err(invalid("spacing", spacing, "a finite spacing > 0 m"));
-    }
-    let hexagonal = match packing {
-        "square" => false,
-        "hexagonal" => true,
-        other => return Err(invalid("packing", other, "'square' or 'hexagonal' (2-D)")),
-    };
-    match dim {
-        2 => build::<2>(py, spacing, layers, shapes, periodic, domain, hexagonal),
-        3 => build::<3>(py, spacing, layers, shapes, periodic, domain, hexagonal),
+    let description = scene_description(scene)?;
+    match description.dim {
+        2 => arrays::<2>(py, &description.build::<2>().map_err(|e| to_py(py, e))?),
+        3 => arrays::<3>(py, &description.build::<3>().map_err(|e| to_py(py, e))?),
         other => Err(invalid("dim", other, "2 or 3")),
     }
 }
@@ -910,5 +685,5 @@ mod _core {
     #[pymodule_export]
     use super::Simulation;
     #[pymodule_export]
-    use super::build_particles;
+    use super::build_scene;
 }
