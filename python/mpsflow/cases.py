@@ -6,12 +6,11 @@ from __future__ import annotations
 import math
 from typing import Any
 
+from .constants import G
 from .errors import invalid
 from .media import Medium
 from .scene import WALL, Box, Scene
 from .simulation import Simulation
-
-G = 9.81
 
 
 def _check(positive: dict[str, Any], real: dict[str, Any] = {}, counts: dict[str, Any] = {}, optional: tuple[str, ...] = ()) -> None:
@@ -75,7 +74,7 @@ def dam_break(spacing: float = 0.01, dt: float | None = None, dim: int = 2, dept
 
 
 def wall_impact(spacing: float = 0.02, height: float = 0.3, dt: float | None = None, packing: str = "square", **options: Any) -> Simulation:
-    """Dam break in Buchner's (2002) geometry (wall-pressure data in ../shared/data): a water
+    """Dam break in Buchner's (2002) geometry (wall-pressure data in mpsflow/studies/data): a water
     column ``height`` H high and 2H long at the left of a tank 5.366 H long (2.5 H high), 2-D. The
     surge hits the far wall, runs up, overturns and falls back. ``sim.info["probe"]`` holds the
     indices of the far wall's pressure-layer particles at 0.2 H (± l0), Buchner's pressure gauge;

@@ -12,8 +12,8 @@ A checkpoint is an ``.npz`` file (numpy's zip of arrays, read with ``allow_pickl
 - ``sha256``: the SHA-256 of all of the above (member names, dtypes, shapes and bytes, in order).
 
 It is written to a temporary file in the target's folder and renamed over the target
-(``os.replace``), so a checkpoint on disk is always complete. No pickles: loading a file never runs
-code from it. Every problem on loading is a :class:`~mpsflow.CheckpointError` that says what is
+(``os.replace``, by :func:`mpsflow.files.atomic_path`), so a checkpoint on disk is always
+complete. No pickles: loading a file never runs code from it. Every problem on loading is a :class:`~mpsflow.CheckpointError` that says what is
 wrong (missing, not a zip, truncated, checksum mismatch, other format version, not a checkpoint).
 """
 
@@ -26,12 +26,12 @@ import io
 import json
 import math
 import os
-import tempfile
 from typing import Any
 
 import numpy as np
 
 from .errors import CheckpointError, MpsError
+from .files import atomic_path
 
 FORMAT = "mpsflow-checkpoint"
 VERSION = 1
@@ -118,18 +118,11 @@ def write_members(path: str, members: dict[str, np.ndarray]) -> None:
     """Writes ``members`` and their checksum as an ``.npz`` at ``path``, atomically."""
     members = dict(members)
     members["sha256"] = np.frombuffer(_digest(members).encode(), dtype=np.uint8)
-    folder = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(dir=folder, prefix="." + os.path.basename(path) + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
             np.savez(f, **members)
             f.flush()
             os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def read_members(path: str) -> dict[str, np.ndarray]:

@@ -34,6 +34,7 @@ from typing import Final, Optional, Union, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .constants import G
 from .errors import InvalidParameterError
 
 __all__ = [
@@ -283,7 +284,7 @@ class Medium:
         law: str = "ergun",
         gamma: float = 0.34,
         nu: float = 1e-6,
-        g: float = 9.81,
+        g: float = G,
         *,
         alpha: Optional[float] = None,
         beta: Optional[float] = None,

@@ -1,9 +1,10 @@
 """Output for ParaView and for analysis: particle snapshots (VTK XML ``.vtu``, one file per
 snapshot, with a ``.pvd`` collection listing them with their times) and probe time series (CSV).
 
-Every file is written atomically: to a temporary file in the same folder, then moved onto its
-name with :func:`os.replace`, so a reader (ParaView, a plot script, a resumed sweep) never sees a
-half-written file. CSV time series grow by appending: the header is written atomically when the
+Every file is written atomically (:mod:`mpsflow.files`, whose :func:`atomic_path`,
+:func:`atomic_write`, :func:`append_csv` and :func:`read_csv` this module also offers): to a
+temporary file in the same folder, then moved onto its name with :func:`os.replace`, so a reader
+(ParaView, a plot script, a resumed sweep) never sees a half-written file. CSV time series grow by appending: the header is written atomically when the
 file is created, and each record is appended as whole rows in a single ``write`` call on a file
 opened in append mode, then flushed, so the file holds whole rows after every record.
 
@@ -23,57 +24,20 @@ from __future__ import annotations
 import contextlib
 import math
 import os
-import tempfile
 from pathlib import Path
-from typing import Any, Iterator, Optional, Sequence, Union
+from typing import Any, Optional, Sequence, Union
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
 from .errors import invalid
+from .files import _pad3, append_csv, atomic_path, atomic_write, read_csv, write_vtk
 from .probes import Probe
 from .scene import FLUID
 
 __all__ = ["atomic_path", "atomic_write", "snapshot_fields", "write_snapshot", "write_pvd", "append_csv", "read_csv", "Recorder"]
 
 PathLike = Union[str, "os.PathLike[str]"]
-
-
-@contextlib.contextmanager
-def atomic_path(path: PathLike) -> Iterator[Path]:
-    """Context manager giving a temporary path in the folder of ``path``; when the block ends
-    without an exception the temporary file is moved onto ``path`` (:func:`os.replace`, atomic on
-    one file system), otherwise it is removed. The temporary name keeps the suffix of ``path``."""
-    target = Path(path)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=f".tmp{target.suffix}", dir=target.parent)
-    os.close(fd)
-    try:
-        yield Path(tmp)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.remove(tmp)
-        raise
-
-
-def atomic_write(path: PathLike, data: Union[str, bytes]) -> Path:
-    """Writes ``data`` (text as UTF-8, or bytes) to ``path`` atomically; returns the path."""
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            f.write(data.encode("utf-8") if isinstance(data, str) else data)
-            f.flush()
-            os.fsync(f.fileno())
-    return Path(path)
-
-
-def _pad3(a: np.ndarray) -> np.ndarray:
-    """(N, 2) or (N, 3) → (N, 3): VTK points and vectors have three components (2-D: the
-    simulation's vertical axis stays the second component, the third is 0)."""
-    a = np.asarray(a, dtype=float)
-    if a.shape[1] == 3:
-        return np.ascontiguousarray(a)
-    return np.column_stack([a, np.zeros((len(a), 3 - a.shape[1]))])
 
 
 def snapshot_fields(sim: Any, fluid_only: bool = False) -> tuple[np.ndarray, dict[str, np.ndarray]]:
@@ -102,15 +66,10 @@ def snapshot_fields(sim: Any, fluid_only: bool = False) -> tuple[np.ndarray, dic
 
 def write_snapshot(sim: Any, path: PathLike, fluid_only: bool = False) -> Path:
     """Writes the particles of ``sim`` as a VTK XML unstructured grid (``.vtu``): points with one
-    vertex cell each and the point data of :func:`snapshot_fields`. Atomic. Returns the path."""
-    import meshio
-
+    vertex cell each and the point data of :func:`snapshot_fields` (:func:`mpsflow.files.write_vtk`).
+    Atomic. Returns the path."""
     points, data = snapshot_fields(sim, fluid_only)
-    cells = [("vertex", np.arange(len(points), dtype=np.int64).reshape(-1, 1))]
-    mesh = meshio.Mesh(points, cells, point_data=data)
-    with atomic_path(path) as tmp:
-        meshio.write(str(tmp), mesh, file_format="vtu")
-    return Path(path)
+    return write_vtk(path, points, data, format="vtu")
 
 
 def write_pvd(path: PathLike, entries: Sequence[tuple[float, str]]) -> Path:
@@ -121,37 +80,6 @@ def write_pvd(path: PathLike, entries: Sequence[tuple[float, str]]) -> Path:
         lines.append(f'    <DataSet timestep="{float(t)!r}" group="" part="0" file={quoteattr(str(name))}/>')
     lines += ["  </Collection>", "</VTKFile>", ""]
     return atomic_write(path, "\n".join(lines))
-
-
-def _cell(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return str(int(v))
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    return repr(float(v))
-
-
-def append_csv(path: PathLike, columns: Sequence[str], rows: Sequence[Sequence[Any]]) -> Path:
-    """Appends ``rows`` to the CSV file ``path``, creating it with the header ``columns``
-    (atomically) if it does not exist. The rows go in one ``write`` call and are flushed. Floats
-    are written with full precision (``repr``)."""
-    p = Path(path)
-    if not p.exists():
-        atomic_write(p, ",".join(columns) + "\n")
-    if rows:
-        text = "".join(",".join(_cell(v) for v in row) + "\n" for row in rows)
-        with open(p, "a", encoding="utf-8") as f:
-            f.write(text)
-            f.flush()
-    return p
-
-
-def read_csv(path: PathLike) -> dict[str, np.ndarray]:
-    """Reads a CSV written by :func:`append_csv` (or a :class:`Recorder`): column → float array."""
-    lines = [l for l in Path(path).read_text(encoding="utf-8").splitlines() if l]
-    header = lines[0].split(",")
-    values = np.array([[float(c) for c in l.split(",")] for l in lines[1:]], dtype=float).reshape(-1, len(header))
-    return {h: values[:, k] for k, h in enumerate(header)}
 
 
 class Recorder:

@@ -33,7 +33,7 @@ def _figure(figsize: tuple[float, float]) -> Any:
 
 def save(fig: Any, path: PathLike, dpi: int = 120) -> Path:
     """Saves ``fig`` as a PNG at ``path`` (atomically: a temporary file, then renamed)."""
-    from .output import atomic_path
+    from .files import atomic_path
 
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=dpi)

@@ -741,7 +741,7 @@ def dump(case: Union[Case, Scene], path: Union[str, Path], dt: Optional[float] =
     """Writes a scene file (atomically) for a :class:`Case`, or for a Scene with ``dt`` and any
     Case fields as keywords (e.g. ``dump(scene, "tank.toml", dt=1e-3, options={"formulation":
     "mps_basic"}, until=2.0)``). Returns the path."""
-    from .output import atomic_write
+    from .files import atomic_write
 
     return atomic_write(path, dumps(case, dt, **kwargs))
 

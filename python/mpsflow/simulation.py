@@ -380,45 +380,23 @@ class Simulation:
 
     # --- output ------------------------------------------------------------------------
     def save_vtk(self, path: str, fluid_only: bool = False) -> str:
-        """Writes the particles as a legacy-format VTK polydata file for ParaView: points with
-        velocity, pressure, kind, porosity and number density. 2-D points get z = 0 (the vertical
-        axis of the simulation becomes y). Returns the path written."""
+        """Writes the particles for ParaView (:func:`mpsflow.files.write_vtk`, atomically): points
+        with velocity, pressure, kind, porosity and number density (0 before the first step), as
+        VTK XML for a ``.vtu`` path, else as legacy ASCII VTK (an unstructured grid of vertex
+        cells titled with the time and step); ``meshio.read`` reads either back. 2-D points get
+        z = 0 (the vertical axis of the simulation becomes y). Returns the path written."""
+        from .files import write_vtk
+
         keep = self.fluid if fluid_only else np.ones(len(self.kind), dtype=bool)
-        x = self.positions[keep]
-        v = self.velocities[keep]
-        if self.dim == 2:
-            x = np.column_stack([x, np.zeros(len(x))])
-            v = np.column_stack([v, np.zeros(len(v))])
-        n = len(x)
+        n = int(keep.sum())
         fields = {
+            "velocity": self.velocities[keep],
             "pressure": self.pressure[keep],
             "kind": self.kind[keep].astype(float),
             "porosity": self.porosity[keep],
             "number_density": self.number_density[keep] if len(self.number_density) == len(keep) else np.zeros(n),
         }
-        lines = [
-            "# vtk DataFile Version 3.0",
-            f"mpsflow t = {self.time:.6g} s, step {self.steps}",
-            "ASCII",
-            "DATASET POLYDATA",
-            f"POINTS {n} double",
-            *(" ".join(f"{c:.9g}" for c in p) for p in x),
-            f"VERTICES {n} {2 * n}",
-            *(f"1 {k}" for k in range(n)),
-            f"POINT_DATA {n}",
-            "VECTORS velocity double",
-            *(" ".join(f"{c:.9g}" for c in p) for p in v),
-        ]
-        for name, values in fields.items():
-            lines += [f"SCALARS {name} double 1", "LOOKUP_TABLE default", *(f"{c:.9g}" for c in values)]
-        tmp = f"{path}.{os.getpid()}.tmp"  # written whole, then renamed: never half a file at path
-        try:
-            with open(tmp, "w") as f:
-                f.write("\n".join(lines) + "\n")
-            os.replace(tmp, path)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        write_vtk(path, self.positions[keep], fields, title=f"mpsflow t = {self.time:.6g} s, step {self.steps}")
         return path
 
     # --- probes --------------------------------------------------------------------------

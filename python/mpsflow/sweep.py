@@ -277,7 +277,7 @@ def sweep(
     def finish(k: int, outcome: Mapping[str, Any]) -> None:
         row = {**_label(descriptions[k]), **outcome["result"], "error": outcome["error"], "key": keys[k], "wall_s": outcome["wall_s"]}
         if folder is not None and outcome["cacheable"]:
-            from .output import atomic_write
+            from .files import atomic_write
 
             atomic_write(folder / f"{keys[k]}.json", json.dumps({"key": keys[k], "case": descriptions[k], "function": _function_name(function), "row": row}, allow_nan=True, indent=1))
         rows[k] = {**row, "cached": False}
