@@ -24,10 +24,13 @@ MODULES = [
     "mpsflow.output",
     "mpsflow.plots",
     "mpsflow.sweep",
-    "mpsflow.paper",
-    "mpsflow.stability",
-    "mpsflow.study",
     "mpsflow.checkpoint",
+    "mpsflow.files",
+    "mpsflow.constants",
+    "mpsflow.studies",
+    "mpsflow.studies.paper",
+    "mpsflow.studies.stability",
+    "mpsflow.studies.accuracy",
 ]
 """The modules documented, in order."""
 

@@ -117,7 +117,7 @@ def test_g_is_defined_once_and_used_by_the_cases_and_the_media():
     # no other module of the package defines g or writes 9.81 as a number
     found = []
     for path in sorted(PACKAGE.rglob("*.py")):
-        if path.name in ("constants.py", "bench.py", "stability.py", "study.py"):  # the studies: moved and fixed next
+        if path.name == "constants.py":
             continue
         tree = ast.parse(path.read_text(encoding="utf-8"))
         for node in ast.walk(tree):

@@ -1,7 +1,6 @@
 """Water at rest in a tank: pressure against ρ g (H − z); spurious speeds recorded."""
 
 import json
-import pathlib
 
 import numpy as np
 import pytest
@@ -41,7 +40,7 @@ def test_layer_pressure_within_5_percent_of_hydrostatic(tank):
     assert np.abs(error).max() <= 0.05, np.round(error, 3)
 
 
-def test_no_particle_leaves_and_speeds_are_recorded(tank):
+def test_no_particle_leaves_and_speeds_are_recorded(tank, tmp_path):
     sim, n_fluid, _ = tank
     fluid = sim.fluid
     assert fluid.sum() == n_fluid
@@ -49,9 +48,7 @@ def test_no_particle_leaves_and_speeds_are_recorded(tank):
     assert (x[:, 0] > 0).all() and (x[:, 0] < 0.4).all() and (x[:, 1] > 0).all()
     speed = np.linalg.norm(sim.velocities[fluid], axis=1)
     rms, vmax = float(np.sqrt((speed**2).mean())), float(speed.max())
-    out = pathlib.Path(__file__).with_name("results")
-    out.mkdir(exist_ok=True)
-    (out / "hydrostatic_speeds.json").write_text(json.dumps({"rms": rms, "max": vmax, "t": sim.time}))
+    (tmp_path / "hydrostatic_speeds.json").write_text(json.dumps({"rms": rms, "max": vmax, "t": sim.time}))
     print(f"hydrostatic tank at t = {sim.time:.1f} s: RMS speed {rms:.4f} m/s, max {vmax:.4f} m/s")
     # no target yet (a later issue sets one); a tank at rest must not be boiling either: the
     # free-fall speed over the depth is √(2 g H) = 2 m/s

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mpsflow as mf
-from mpsflow.paper import fit_forchheimer, fit_forchheimer_a, run_seepage
+from mpsflow.studies.paper import fit_forchheimer, fit_forchheimer_a, run_seepage
 from mpsflow.probes import Depth, Discharge, seepage_probes, steady
 
 H2 = 0.20  # the middle of the paper's range of depths (0.04–0.30 m in `mpsflow paper`)
@@ -191,7 +191,7 @@ def test_forchheimer_fit_recovers_exact_coefficients():
 
 def test_paper_command_writes_its_table_figure_and_csv(tmp_path):
     from mpsflow.cli import main
-    from mpsflow.paper import read_csv
+    from mpsflow.studies.paper import read_csv
 
     out = tmp_path / "paper"
     main(["paper", "--medium", "gravel1", "--h2", "0.12", "0.2", "--spacing", "0.02", "--max-time", "6",

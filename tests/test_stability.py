@@ -61,7 +61,7 @@ def wall_impact():
     """Dam break in Buchner's (2002) geometry — a column H × 2H in a tank 5.366 H long, H = 0.3 m
     (the data are in T = t √(g/H), P = p/(ρ g H), so any H compares), l0 = H/15 — run to T = 7:
     the surge hits the far wall, runs up, overturns and falls back."""
-    from mpsflow.stability import mechanical_energy
+    from mpsflow.studies.stability import mechanical_energy
 
     sim = mf.cases.wall_impact(spacing=0.02, height=0.3)
     H, probe = sim.info["H"], sim.info["probe"]
@@ -194,7 +194,7 @@ def test_porous_dam_break_across_a_porosity_jump_has_no_spikes(medium, porous_pr
 
 
 def test_stability_study_tabulates_schemes_and_records_failures(tmp_path):
-    from mpsflow.stability import SCHEMES, stability_study
+    from mpsflow.studies.stability import SCHEMES, stability_study
 
     rows = stability_study(quick=True, out=str(tmp_path), progress=False,
                            schemes={k: SCHEMES[k] for k in ("paper", "standard (default)")}, cases=["wall impact"])
@@ -219,7 +219,7 @@ def test_a_fixed_step_near_the_courant_limit_stays_healthy():
 
 
 def test_coarse_3d_dam_break_hits_the_far_wall_and_keeps_its_invariants():
-    from mpsflow.stability import mechanical_energy
+    from mpsflow.studies.stability import mechanical_energy
 
     # the Koshizuka & Oka column, 0.1 m deep between side walls, l0 = 0.02 m (7 particles across
     # the column): released, run up the far wall (x = 4L) and falling back, to t = 1.2 s
@@ -295,7 +295,7 @@ def _periodic_tank(**options):
 
 @pytest.mark.parametrize("model", ["laplacian", "constraint"])
 def test_periodic_tank_settles_with_the_constraint_pressure_and_not_with_the_laplacian(model):
-    from mpsflow.stability import mechanical_energy
+    from mpsflow.studies.stability import mechanical_energy
 
     sim = _periodic_tank(pressure_model=model)
     n = int(sim.fluid.sum())
@@ -329,7 +329,7 @@ square lattice is not the densest arrangement at n0 and collapses under a force 
 
 
 def test_tank_at_rest_stays_quiet_with_the_constraint_pressure_on_the_hexagonal_packing():
-    from mpsflow.stability import tank_at_rest
+    from mpsflow.studies.stability import tank_at_rest
 
     quiet, default = tank_at_rest(dict(QUIET), quick=True), tank_at_rest({}, quick=True)
     print(f"quick tank (l0 = 0.02 m, 3 s): {quiet}; default: {default}")
@@ -355,7 +355,7 @@ def test_tank_at_rest_stays_quiet_with_the_constraint_pressure_on_the_hexagonal_
         "from run to run: see docs/validation.md"))),
 ])
 def test_tank_at_rest_for_10_s_meets_the_quiet_targets(options):
-    from mpsflow.stability import tank_at_rest
+    from mpsflow.studies.stability import tank_at_rest
 
     r = tank_at_rest(options, quick=False)
     print(r)

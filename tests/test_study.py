@@ -1,4 +1,4 @@
-"""The accuracy-cost study's machinery (mpsflow.study) on a tiny ladder; nothing is timed."""
+"""The accuracy-cost study's machinery (mpsflow.studies.accuracy) on a tiny ladder; nothing is timed."""
 
 import csv
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from mpsflow import study
+from mpsflow.studies import accuracy as study
 
 
 def test_observed_order_recovers_a_known_order_exactly():

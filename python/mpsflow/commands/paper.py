@@ -26,7 +26,7 @@ HELP = "the paper's seepage study: u(i) for each medium to steady state, Figs. 5
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    from ..paper import DEFAULT_H2, MEDIA
+    from ..studies.paper import DEFAULT_H2, MEDIA
 
     parser.add_argument("--medium", choices=list(MEDIA), action="append", help="medium to run (repeatable; default: all three)")
     parser.add_argument("--h2", type=float, nargs="+", default=list(DEFAULT_H2), help=f"inflow depths [m] (default {' '.join(map(str, DEFAULT_H2))})")
@@ -43,7 +43,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def main(args: argparse.Namespace) -> None:
     import mpsflow as mf
 
-    from .. import paper
+    from ..studies import paper
 
     media = args.medium or list(paper.MEDIA)
     os.makedirs(args.out, exist_ok=True)

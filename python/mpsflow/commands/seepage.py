@@ -71,5 +71,9 @@ def main(args: argparse.Namespace) -> None:
     ax2.set(xlabel="t [s]", ylabel="filtration velocity [m/s]")
     ax2.legend()
     fig.tight_layout()
-    fig.savefig(args.plot, dpi=120)
+    from mpsflow.files import atomic_path
+
+    with atomic_path(args.plot) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
+    plt.close(fig)
     print(f"plot written to {args.plot}")

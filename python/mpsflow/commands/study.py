@@ -1,5 +1,5 @@
 """``mpsflow study accuracy|stability [--quick] [--out DIR]``: accuracy against cost, and the
-hard cases under each stabilisation scheme (``stability``: see :mod:`mpsflow.stability`; it writes
+hard cases under each stabilisation scheme (``stability``: see :mod:`mpsflow.studies.stability`; it writes
 ``stability.csv`` and ``stability.md``).
 
 ``accuracy``:
@@ -12,7 +12,7 @@ has no unpreconditioned CG), Laplacian radius, PPE source scheme and, in the ful
 (default ``mpsflow-study/``): ``study.csv``, ``study.md``, ``convergence.md`` (observed orders in
 l0 and Δt) and ``accuracy_cost.png`` (error against wall time, log–log, one curve per knob, the
 defaults marked, the Pareto front drawn). ``--quick`` runs fewer, coarser settings (a few minutes);
-the full study takes hours. See :mod:`mpsflow.study`.
+the full study takes hours. See :mod:`mpsflow.studies.accuracy`.
 """
 
 from __future__ import annotations
@@ -34,22 +34,22 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from .. import study
+    from ..studies import accuracy
 
     start = time.perf_counter()
     if args.what == "stability":
-        from .. import stability
+        from ..studies import stability
 
         out = args.out if args.out != "mpsflow-study" else "mpsflow-stability"
         rows = stability.stability_study(quick=args.quick, out=out, progress=not args.quiet)
         print(f"{len(rows)} runs in {time.perf_counter() - start:.0f} s; written to {out}/: stability.csv, stability.md\n")
         print(stability.markdown(rows))
         return 0
-    rows = study.accuracy_study(quick=args.quick, out=args.out, progress=not args.quiet, timeout=args.timeout)
+    rows = accuracy.accuracy_study(quick=args.quick, out=args.out, progress=not args.quiet, timeout=args.timeout)
     wall = time.perf_counter() - start
     failed = [r for r in rows if r["status"] != "ok"]
     print(f"{len(rows)} rows in {wall:.0f} s ({len(failed)} not ok); written to {args.out}/: "
           "study.csv, study.md, convergence.md, accuracy_cost.png")
-    with open(f"{args.out}/convergence.md") as f:
+    with open(f"{args.out}/convergence.md", encoding="utf-8") as f:
         print(f.read())
     return 0

@@ -11,17 +11,17 @@ beside the input a (= 1/k_s, the paper's computation) and the paper's experiment
 
 from __future__ import annotations
 
-import csv
 import math
-import os
 import time
 from dataclasses import asdict, dataclass, field
 from typing import Iterable, Optional, Sequence
 
 import numpy as np
 
-from . import media as _media
-from .errors import invalid
+from .. import media as _media
+from ..errors import invalid
+from ..files import atomic_path, atomic_write, read_rows
+from ..files import write_csv as _write_table
 
 MEDIA = {"gravel1": _media.GRAVEL_1, "gravel2": _media.GRAVEL_2, "glass_beads": _media.GLASS_BEADS}
 """The media of Table 1, by the names the command line takes."""
@@ -85,8 +85,8 @@ def run_seepage(
     the last window. Inflow and outflow rates are the particles entering from the inflow buffer
     (net of those the buffer absorbed) and removed at the outflow over that window, times the
     volume a particle stands for (l0^dim, per unit width)."""
-    from .cases import paper_seepage
-    from .probes import seepage_probes, steady
+    from ..cases import paper_seepage
+    from ..probes import seepage_probes, steady
 
     if medium not in MEDIA:
         raise invalid("medium", medium, f"one of {', '.join(MEDIA)}")
@@ -185,47 +185,32 @@ def table_4(runs: Iterable[SeepageRun]) -> list[dict]:
     return rows
 
 
-def _atomic_write(path: str, text: str) -> None:
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", newline="") as f:
-        f.write(text)
-    os.replace(tmp, path)
-
-
 CSV_FIELDS = ("medium", "h2", "h1", "hydraulic_gradient", "u_middle", "u_outflow", "discharge", "discharge_inflow",
               "discharge_outflow", "inflow_rate", "outflow_rate", "u_forchheimer", "u_darcy", "converged",
               "steady_time", "simulated_time", "wall_time", "particles", "spacing", "dim")
 
 
 def write_csv(runs: Iterable[SeepageRun], path: str) -> str:
-    """Writes the runs as CSV (one row per run, the fields of :data:`CSV_FIELDS`)."""
-    import io
-
-    out = io.StringIO()
-    w = csv.DictWriter(out, fieldnames=CSV_FIELDS, extrasaction="ignore")
-    w.writeheader()
-    for r in runs:
-        w.writerow(asdict(r))
-    _atomic_write(path, out.getvalue())
+    """Writes the runs as CSV (one row per run, the fields of :data:`CSV_FIELDS`), atomically."""
+    _write_table(path, CSV_FIELDS, (asdict(r) for r in runs))
     return path
 
 
 def read_csv(path: str) -> list[SeepageRun]:
     """Reads runs written by :func:`write_csv`."""
     runs = []
-    with open(path, newline="") as f:
-        for row in csv.DictReader(f):
-            kw = {}
-            for k, v in row.items():
-                if k == "medium":
-                    kw[k] = v
-                elif k == "converged":
-                    kw[k] = v == "True"
-                elif k in ("particles", "dim"):
-                    kw[k] = int(v)
-                else:
-                    kw[k] = float(v)
-            runs.append(SeepageRun(**kw))
+    for row in read_rows(path):
+        kw: dict = {}
+        for k, v in row.items():
+            if k == "medium":
+                kw[k] = v
+            elif k == "converged":
+                kw[k] = v == "True"
+            elif k in ("particles", "dim"):
+                kw[k] = int(v)
+            else:
+                kw[k] = float(v)
+        runs.append(SeepageRun(**kw))
     return runs
 
 
@@ -245,7 +230,7 @@ def write_table_4(rows: list[dict], path: str) -> str:
     lines.append("")
     lines.append("a fitted to i = a u + b u² by least squares with b held at its input value (the paper compares a "
                  "alone; b is its fitting parameter); the free fit of both is ill-conditioned here (b u² is a few per cent of i).")
-    _atomic_write(path, "\n".join(lines) + "\n")
+    atomic_write(path, "\n".join(lines) + "\n")
     return path
 
 
@@ -275,8 +260,7 @@ def plot_velocity_gradient(runs: Iterable[SeepageRun], path: str) -> str:
         ax.set_ylim(0, None)
         ax.legend(fontsize=8)
     fig.tight_layout()
-    tmp = f"{path}.tmp{os.getpid()}.png"
-    fig.savefig(tmp, dpi=120)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120)
     plt.close(fig)
-    os.replace(tmp, path)
     return path

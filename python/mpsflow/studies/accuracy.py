@@ -17,7 +17,7 @@ its own process (so its peak memory is its own), and writes into the output fold
 Every error is against an exact solution or measured data (``METRICS`` says which): plane
 Poiseuille against the series solution of Morris et al. (1997); the porous channel's start-up
 against the exact solution of du/dt = (n g/C_r)(i − a u − b u|u|); the tank at rest against
-ρ g (H − z); the dam-break front against Koshizuka & Oka (1996) (``../shared/data``); the seepage
+ρ g (H − z); the dam-break front against Koshizuka & Oka (1996) (:mod:`mpsflow.studies` data); the seepage
 box's discharge against the Dupuit–Forchheimer discharge with a free outfall (Charnyi's exact
 formula for b = 0; an estimate for b > 0), its middle velocity against the 1-D Forchheimer velocity
 at the run's gradient (an estimate), and both against the finest run of the study.
@@ -33,18 +33,19 @@ back, and :func:`write_outputs` writes the tables and the plot again from rows.
 
 from __future__ import annotations
 
-import csv
 import json
 import math
 import os
-import pathlib
 import resource
 import subprocess
 import sys
 import time
 from typing import Any, Iterable, Optional, Sequence
 
-G = 9.81
+from ..constants import G
+from ..files import atomic_path, atomic_write, read_rows, write_csv as _write_table
+from . import read_data
+
 RHO = 1000.0
 
 CASES = {
@@ -93,29 +94,6 @@ KNOB_LABELS = {
     "source_term": "PPE source",
     "dim": "dimension",
 }
-
-
-def data_folder() -> pathlib.Path:
-    """The reference data: ``$MPSFLOW_DATA``, else ``../shared/data`` beside the repository."""
-    if os.environ.get("MPSFLOW_DATA"):
-        return pathlib.Path(os.environ["MPSFLOW_DATA"])
-    here = pathlib.Path(__file__).resolve()
-    for parent in here.parents:
-        candidate = parent.parent / "shared" / "data"
-        if (parent / "pyproject.toml").exists() and candidate.exists():
-            return candidate
-    return pathlib.Path.cwd().parent / "shared" / "data"
-
-
-def read_data(name: str) -> dict[str, "np.ndarray"]:
-    """Columns of a reference CSV in :func:`data_folder` (comment lines start with '#')."""
-    import numpy as np
-
-    path = data_folder() / name
-    lines = [l for l in path.read_text().splitlines() if l and not l.startswith("#")]
-    header = lines[0].split(",")
-    values = np.array([[float(v) for v in l.split(",")] for l in lines[1:]])
-    return {h: values[:, k] for k, h in enumerate(header)}
 
 
 # --- the ladders --------------------------------------------------------------------------
@@ -183,7 +161,7 @@ def measure(case: str, settings: dict[str, Any]) -> dict[str, Any]:
     """Runs one case with ``settings`` in this process: its error (see :data:`METRICS`), further
     errors, particles, steps, CG iterations per step and wall time. An unstable run returns its
     error message in ``status``."""
-    from .errors import MpsError
+    from ..errors import MpsError
 
     start = time.perf_counter()
     try:
@@ -317,7 +295,7 @@ _MEASURES = {"poiseuille": _poiseuille, "porous_channel": _porous, "hydrostatic_
 
 def run_isolated(case: str, settings: dict[str, Any], timeout: Optional[float] = None) -> dict[str, Any]:
     """:func:`measure` in a fresh Python process (its peak memory its own, one thread)."""
-    cmd = [sys.executable, "-m", "mpsflow.study", "_run", json.dumps({"case": case, "settings": settings})]
+    cmd = [sys.executable, "-m", "mpsflow.studies.accuracy", "_run", json.dumps({"case": case, "settings": settings})]
     env = dict(os.environ, RAYON_NUM_THREADS="1")
     try:
         res = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
@@ -408,21 +386,20 @@ def rows_from_partial(path: str, quick: bool = False) -> list[dict]:
 def read_csv(path: str) -> list[dict]:
     """The rows of a ``study.csv`` (to write the other outputs again with :func:`write_outputs`)."""
     rows = []
-    with open(path, newline="") as f:
-        for r in csv.DictReader(f):
-            row: dict[str, Any] = dict(r)
-            for k in ("error", "wall_s", "cg_per_step", "peak_mib"):
-                row[k] = float(row[k])
-            for k in ("particles", "steps"):
-                row[k] = int(float(row[k]))
-            row["default"] = row["default"] == "True"
-            row["others"] = json.loads(row["others"])
-            try:
-                row["value"] = float(row["value"]) if row["knob"] != "dim" else int(row["value"])
-            except ValueError:
-                pass
-            row["settings"] = json.loads(row["settings"]) if row.get("settings") else {}
-            rows.append(row)
+    for r in read_rows(path):
+        row: dict[str, Any] = dict(r)
+        for k in ("error", "wall_s", "cg_per_step", "peak_mib"):
+            row[k] = float(row[k])
+        for k in ("particles", "steps"):
+            row[k] = int(float(row[k]))
+        row["default"] = row["default"] == "True"
+        row["others"] = json.loads(row["others"])
+        try:
+            row["value"] = float(row["value"]) if row["knob"] != "dim" else int(row["value"])
+        except ValueError:
+            pass
+        row["settings"] = json.loads(row["settings"]) if row.get("settings") else {}
+        rows.append(row)
     return rows
 
 
@@ -494,11 +471,9 @@ def _fmt(v: Any, digits: int = 3) -> str:
 
 
 def write_csv(rows: Sequence[dict], path: str) -> str:
-    with open(path, "w", newline="") as f:
-        w = csv.writer(f)
-        w.writerow(COLUMNS)
-        for r in rows:
-            w.writerow([json.dumps(r[c], sort_keys=True) if c in ("others", "settings") else r[c] for c in COLUMNS])
+    """Writes the table as ``study.csv`` (the columns of :data:`COLUMNS`; ``others`` and
+    ``settings`` as JSON), atomically; :func:`read_csv` reads it back. Returns the path."""
+    _write_table(path, COLUMNS, ([json.dumps(r[c], sort_keys=True) if c in ("others", "settings") else r[c] for c in COLUMNS] for r in rows))
     return path
 
 
@@ -588,13 +563,15 @@ def plot(rows: Sequence[dict], path: str) -> str:
     for ax in list(axes.flat)[len(cases):]:
         ax.axis("off")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
     plt.close(fig)
     return path
 
 
 def write_outputs(rows: Sequence[dict], out: str, wall: float = math.nan, quick: bool = False) -> dict[str, str]:
-    """Writes ``study.csv``, ``study.md``, ``convergence.md`` and ``accuracy_cost.png`` into ``out``."""
+    """Writes ``study.csv``, ``study.md``, ``convergence.md`` and ``accuracy_cost.png`` into ``out``
+    (each atomically)."""
     os.makedirs(out, exist_ok=True)
     paths = {"csv": write_csv(rows, os.path.join(out, "study.csv"))}
     head = (f"Accuracy against cost ({'quick' if quick else 'full'} study, `mpsflow study accuracy{' --quick' if quick else ''}`): "
@@ -602,12 +579,10 @@ def write_outputs(rows: Sequence[dict], out: str, wall: float = math.nan, quick:
             f"study wall time {wall:.0f} s. Wall time: the run's own (case set-up, stepping, measurement), not the process start. "
             "The engine has no unpreconditioned CG.\n\n")
     paths["md"] = os.path.join(out, "study.md")
-    with open(paths["md"], "w") as f:
-        f.write(head + markdown(rows) + "\n")
+    atomic_write(paths["md"], head + markdown(rows) + "\n")
     paths["convergence"] = os.path.join(out, "convergence.md")
-    with open(paths["convergence"], "w") as f:
-        f.write("Observed order p of error ≈ C knob^p (least-squares slope of log error against log knob; errors as in study.md).\n\n"
-                + convergence_markdown(convergence(rows)) + "\n")
+    atomic_write(paths["convergence"], "Observed order p of error ≈ C knob^p (least-squares slope of log error against log knob; errors as in study.md).\n\n"
+                 + convergence_markdown(convergence(rows)) + "\n")
     paths["plot"] = plot(rows, os.path.join(out, "accuracy_cost.png"))
     return paths
 

@@ -19,8 +19,6 @@ same cases are in ``tests/test_stability.py``.
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 import time
@@ -28,7 +26,9 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
-G = 9.81
+from ..constants import G
+from ..files import atomic_write, write_csv
+from . import read_data
 
 SCHEMES: dict[str, dict[str, Any]] = {
     "paper": {"formulation": "paper"},
@@ -108,10 +108,8 @@ def wall_impact(options: dict, quick: bool) -> dict[str, float]:
     T, P = np.array(T), np.array(P)
     plateau = P[(T >= 3) & (T <= 5)].mean()
     out = {"impact: max energy / E0": e_max / e0}
-    data = _data_file("buchner2002_dambreak_wall_pressure_jaxsph.csv")
-    if data is not None:
-        d = np.loadtxt(data, delimiter=",", comments=("#", "T"))
-        out["impact: plateau pressure error"] = float(plateau / d[(d[:, 0] >= 3) & (d[:, 0] <= 5), 1].mean() - 1)
+    d = read_data("buchner2002_dambreak_wall_pressure_jaxsph.csv")
+    out["impact: plateau pressure error"] = float(plateau / d["P"][(d["T"] >= 3) & (d["T"] <= 5)].mean() - 1)
     return out
 
 
@@ -133,7 +131,7 @@ def porous_dam_break(options: dict, quick: bool) -> dict[str, float]:
 def seepage_steadiness(options: dict, quick: bool) -> dict[str, float]:
     import mpsflow as mf
 
-    from .probes import Discharge
+    from ..probes import Discharge
 
     until = 20.0 if quick else 60.0
     sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30, **options)
@@ -141,16 +139,6 @@ def seepage_steadiness(options: dict, quick: bool) -> dict[str, float]:
     sim.run(until=until, every=0.1, probes=[q])
     last = q.values[q.times >= until - 10.0]
     return {"seepage: discharge spread (last 10 s)": float(last.std() / abs(last.mean()))}
-
-
-def _data_file(name: str) -> Optional[str]:
-    """A reference data file: in $MPSFLOW_DATA, or in ../shared/data beside a source checkout;
-    None where neither has it (an installed package carries no data)."""
-    here = os.path.dirname(os.path.abspath(__file__))
-    for folder in (os.environ.get("MPSFLOW_DATA"), os.path.join(here, "..", "..", "..", "shared", "data")):
-        if folder and os.path.exists(os.path.join(folder, name)):
-            return os.path.join(folder, name)
-    return None
 
 
 CASES: dict[str, Callable[[dict, bool], dict[str, float]]] = {
@@ -231,13 +219,5 @@ def markdown(rows: list[dict]) -> str:
 
 def write(rows: list[dict], out: str) -> None:
     """Writes ``stability.csv`` and ``stability.md`` into ``out`` (each atomically)."""
-    fields = list(dict.fromkeys(k for r in rows for k in r))
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=fields)
-    w.writeheader()
-    w.writerows(rows)
-    for name, text in (("stability.csv", buf.getvalue()), ("stability.md", markdown(rows) + "\n")):
-        path = os.path.join(out, name)
-        with open(path + ".tmp", "w", newline="") as f:
-            f.write(text)
-        os.replace(path + ".tmp", path)
+    write_csv(os.path.join(out, "stability.csv"), list(dict.fromkeys(k for r in rows for k in r)), rows)
+    atomic_write(os.path.join(out, "stability.md"), markdown(rows) + "\n")
