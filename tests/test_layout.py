@@ -13,7 +13,7 @@ import mpsflow as mf
 from mpsflow import studies
 
 PACKAGE = pathlib.Path(mf.__file__).resolve().parent
-REPO = PACKAGE.parents[1]
+REPO = pathlib.Path(__file__).resolve().parents[1]
 LIBRARY = ["__init__", "scene", "simulation", "media", "cases", "errors", "scenefile", "probes", "output", "plots", "sweep", "checkpoint", "files", "constants"]
 DATA_FILES = ["buchner2002_dambreak_wall_pressure_jaxsph.csv", "koshizuka_oka_1996_front_pysph.csv", "martin_moyce_1952_front_n2_a1.125in_pysph.csv",
               "martin_moyce_1952_front_n2_lethe.csv", "morris1997_poiseuille_startup_analytic.csv"]
@@ -82,7 +82,7 @@ def test_mpsflow_data_is_read_first_and_the_package_copy_otherwise(tmp_path, mon
 
 
 def test_no_path_outside_the_repository_in_the_package_or_the_tests():
-    for folder in (PACKAGE, REPO / "tests"):
+    for folder in (PACKAGE, REPO / "python" / "mpsflow", REPO / "tests"):
         for path in sorted(folder.rglob("*.py")):
             text = path.read_text(encoding="utf-8")
             for bad in ("../shared", "shared/data", '"shared"', "parents[2]"):
