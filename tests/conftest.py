@@ -1,22 +1,41 @@
-"""Shared helpers: reference data from ../shared/data (or $MPSFLOW_DATA)."""
+"""Shared helpers: the reference data, from the package's copy (``mpsflow/studies/data``); and
+Hypothesis's folder (its example database and caches, by default ``.hypothesis/`` in the working
+directory) in a temporary folder, removed at the end, so that the tests write only into
+temporary folders."""
 
 from __future__ import annotations
 
-import os
-import pathlib
+import shutil
+import tempfile
 
 import numpy as np
 import pytest
 
-DATA = pathlib.Path(os.environ.get("MPSFLOW_DATA", pathlib.Path(__file__).resolve().parents[2] / "shared" / "data"))
+from mpsflow.files import read_csv as _read_csv
+from mpsflow.studies import DATA
 
 
 def read_csv(name: str) -> dict[str, np.ndarray]:
-    """Columns of a reference CSV (comment lines start with '#')."""
+    """Columns of a reference CSV in :data:`DATA` (its comment lines, ``#``, skipped)."""
     path = DATA / name
     if not path.exists():
-        pytest.fail(f"reference data {path} is missing (set MPSFLOW_DATA to the folder holding it)")
-    lines = [l for l in path.read_text().splitlines() if l and not l.startswith("#")]
-    header = lines[0].split(",")
-    values = np.array([[float(v) for v in l.split(",")] for l in lines[1:]])
-    return {h: values[:, k] for k, h in enumerate(header)}
+        pytest.fail(f"reference data {path} is missing")
+    return _read_csv(path)
+
+
+_HYPOTHESIS_HOME = pytest.StashKey[str]()
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    try:
+        from hypothesis.configuration import set_hypothesis_home_dir
+    except ImportError:  # hypothesis is only needed by the fuzz tests
+        return
+    config.stash[_HYPOTHESIS_HOME] = tempfile.mkdtemp(prefix="mpsflow-hypothesis-")
+    set_hypothesis_home_dir(config.stash[_HYPOTHESIS_HOME])
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    home = config.stash.get(_HYPOTHESIS_HOME, None)
+    if home is not None:
+        shutil.rmtree(home, ignore_errors=True)
