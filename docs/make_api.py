@@ -157,6 +157,40 @@ def _class(cls: Any, lines: list[str]) -> None:
             lines += [f"#### method `{cls.__name__}.{name}{_signature(member, drop_self=True)}`", ""] + _block(_doc(member))
 
 
+def _cell(value: Any) -> str:
+    text = "—" if value is None else (repr(value) if isinstance(value, str) else str(value))
+    return text.replace("|", "\\|")
+
+
+def _option_table() -> list[str]:
+    """The options of ``Simulation(**options)``, from the engine's schema (one row each, in the
+    order the engine applies them; 3-D defaults where they differ from 2-D)."""
+    from mpsflow.simulation import option_schema
+
+    three = {o["name"]: o for o in option_schema(3)}
+    lines = [
+        "### Options of `Simulation(scene, dt, **options)`",
+        "",
+        "From the engine's schema (`mpsflow.simulation.option_schema()`); defaults per `formulation` (2-D; 3-D where it differs).",
+        "",
+        "| option | group | type | allowed | standard | mps_basic | paper | what |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for o in option_schema(2):
+        if o["type"] == "choice":
+            allowed = ", ".join(f"'{n}'" + (f" ({w})" if w else "") for n, w in o["meanings"].items())
+        else:
+            allowed = o["allowed"]
+        defaults = []
+        for f, v in o["defaults"].items():
+            v3 = three[o["name"]]["defaults"][f]
+            defaults.append(_cell(v) + ("" if v3 == v or o["type"] == "vector" else f" (3-D: {_cell(v3)})"))
+        doc = o["doc"] + (f" Only with {o['requires']}." if o["requires"] else "")
+        cells = [f"`{o['name']}`", o["group"], o["type"], allowed.replace("|", "\\|"), *defaults, doc.replace("|", "\\|")]
+        lines.append("| " + " | ".join(cells) + " |")
+    return lines + [""]
+
+
 def render() -> str:
     """The text of docs/api.md."""
     lines = [
@@ -171,6 +205,8 @@ def render() -> str:
         module = importlib.import_module(name)
         lines += [f"## {name}", ""]
         lines += _block(_doc(module))
+        if name == "mpsflow.simulation":
+            lines += _option_table()
         attributes = _attribute_docs(module)
         for member_name in _public(module):
             obj = getattr(module, member_name, None)

@@ -259,23 +259,11 @@ def test_medium_from_grain(d50, porosity, law, gamma, nu, g, alpha, beta, name):
 
 
 # --- simulation options ---------------------------------------------------------------------------
-OPTIONS = [
-    "formulation", "density", "viscosity", "gravity", "body_force", "number_density_radius", "laplacian_radius",
-    "surface_threshold", "relaxation", "compressibility", "source_term", "mixed_source_weight", "clip_negative_pressure",
-    "gradient", "gradient_correction", "pressure_model", "laplacian_blend", "constraint_weight", "collision", "shifting", "collision_distance", "wall_collision_distance", "restitution", "preconditioner", "mic_omega", "cg_tolerance",
-    "cg_max_iterations", "cg_kernel", "resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity", "speed_limit", "max_courant",
-    "neighbor_skin", "courant", "threads", "parallel_threshold",
-]
+SCHEMA = mf.simulation.option_schema()
+OPTIONS = [o["name"] for o in SCHEMA]  # the engine's options, from its schema
 VALID = {
-    "formulation": st.sampled_from(["standard", "mps_basic", "paper"]),
-    "source_term": st.sampled_from(["number_density", "mixed"]),
-    "gradient": st.sampled_from(["own", "min"]),
+    **{o["name"]: st.sampled_from(o["allowed"]) for o in SCHEMA if o["type"] == "choice"},  # every name the schema allows
     "gradient_correction": st.booleans(),
-    "pressure_model": st.sampled_from(["laplacian", "constraint"]),
-    "preconditioner": st.sampled_from(["auto", "mic0", "two_level", "ic0", "jacobi"]),
-    "cg_kernel": st.sampled_from(["fused", "faer"]),
-    "resistance": st.sampled_from(["explicit", "semi_implicit"]),
-    "porous_pressure": st.sampled_from(["local", "harmonic"]),
     "gravity": st.lists(st.floats(-20, 20), min_size=2, max_size=2),
     "body_force": st.lists(st.floats(-5, 5), min_size=2, max_size=2),
     "threads": st.integers(0, 3),
@@ -285,9 +273,11 @@ VALID = {
 
 
 def test_the_fuzzed_options_are_all_the_options():
+    # the schema is what the engine accepts: an unknown name is refused with the schema's list
     with pytest.raises(mf.InvalidParameterError) as err:
         mf.Simulation(tiny_scene(), dt=1e-3, no_such_option=1)
-    assert set(OPTIONS) == set(err.value.allowed.removeprefix("one of ").split(", "))
+    assert err.value.allowed == "one of " + ", ".join(OPTIONS)
+    assert {o["name"] for o in SCHEMA if o["type"] == "choice"} <= set(VALID)
 
 
 @SETTINGS

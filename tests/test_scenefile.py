@@ -247,10 +247,9 @@ def test_option_types_agree_with_the_engine_and_engine_errors_name_the_numerics_
     scene = mf.Scene(spacing=0.04)
     scene.add_tank(mf.Box((0, 0), (0.2, 0.2)))
     scene.add_water(mf.Box((0, 0), (0.2, 0.08)))
-    with pytest.raises(mf.InvalidParameterError) as e:
-        mf.Simulation(scene, dt=1e-3, no_such_option=1)
-    engine = e.value.allowed.removeprefix("one of ").split(", ")
-    assert sorted(engine) == sorted(sf.OPTIONS)
+    schema = mf.simulation.option_schema()
+    assert list(sf.OPTIONS) == [o["name"] for o in schema]
+    assert all(sf.OPTIONS[o["name"]] == tuple(o["allowed"]) for o in schema if o["type"] == "choice")
     # a value the engine rejects (not checked by the file's types): reported as numerics.<key>
     case = sf.loads(sf.dumps(scene, dt=1e-3, options={"relaxation": 2.0}))
     with pytest.raises(mf.InvalidParameterError) as e:

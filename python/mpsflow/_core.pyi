@@ -94,3 +94,12 @@ def build_particles(
 ]:
     """Particles of a scene built from shapes ('water', 'solid', 'tank', 'open_tank') on the square or
     hexagonal lattice; the last item is the hexagonal lattice's spacings (a, b), or None."""
+
+def option_schema(dim: int = 2) -> list[dict[str, Any]]:
+    """The options of ``Simulation(**options)`` in ``dim`` dimensions, in the order the engine applies
+    them: dicts with name, group, type, allowed, meanings, default, defaults (per formulation),
+    requires and doc."""
+
+def resolve_parameters(dim: int, dt: float, **options: Any) -> dict[str, Any]:
+    """The parameters ``options`` give (as ``Simulation.parameters``, before ``speed_limit`` 0 is
+    derived from the scene); raises ``InvalidParameterError`` for an invalid option."""

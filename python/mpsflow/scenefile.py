@@ -45,6 +45,9 @@ The format (every table but ``[scene]`` and ``numerics.dt`` optional)::
     [numerics]                  # Simulation(scene, dt, **options): dt [s] and any option
     dt = 1e-3
     formulation = "standard"
+    # options may also sit in a table per group (OPTION_GROUPS), read as if flat:
+    # [numerics.solver]
+    # cg_tolerance = 1e-7
 
     [run]
     until = 1.0                 # end time [s]
@@ -105,10 +108,11 @@ from .media import Medium
 from .probes import KINDS as PROBE_KINDS
 from .probes import REQUIRED, Probe, make
 from .scene import Box, Polygon, Scene
+from .simulation import option_schema as _option_schema
 
 __all__ = [
     "Case", "OutputSettings", "RunResult", "load", "loads", "dump", "dumps", "from_dict", "dumps_data", "shipped",
-    "MEDIA", "OPTIONS", "INFLOW_KINDS", "FORMAT",
+    "MEDIA", "OPTIONS", "OPTION_GROUPS", "INFLOW_KINDS", "FORMAT",
 ]
 
 FORMAT = 1
@@ -123,22 +127,18 @@ MEDIA: dict[str, Medium] = {
 """Media a scene file may name (``medium = "gravel_1"``): the paper's Table 1 and free water."""
 
 OPTIONS: dict[str, Any] = {
-    "formulation": ("standard", "mps_basic", "paper"),
-    "density": float, "viscosity": float, "gravity": "vector", "body_force": "vector",
-    "number_density_radius": float, "laplacian_radius": float, "surface_threshold": float,
-    "relaxation": float, "compressibility": float,
-    "source_term": ("number_density", "mixed"), "mixed_source_weight": float,
-    "clip_negative_pressure": bool, "gradient": ("own", "min"), "gradient_correction": bool,
-    "pressure_model": ("laplacian", "constraint"), "laplacian_blend": float, "constraint_weight": ("mps", "smooth"),
-    "collision": bool, "shifting": float, "collision_distance": float, "wall_collision_distance": float, "restitution": float,
-    "preconditioner": ("auto", "mic0", "two_level", "ic0", "jacobi"), "mic_omega": float,
-    "cg_tolerance": float, "cg_max_iterations": int, "cg_kernel": ("fused", "faer"),
-    "resistance": ("semi_implicit", "explicit"), "porosity_smoothing": bool, "porous_pressure": ("local", "harmonic"), "resistance_gravity": float,
-    "speed_limit": float, "max_courant": float, "neighbor_skin": float, "courant": float, "threads": int, "parallel_threshold": int,
+    o["name"]: {"float": float, "int": int, "bool": bool, "vector": "vector"}.get(o["type"], tuple(o["allowed"] or ()))
+    for o in _option_schema()
 }
 """``Simulation(**options)`` keywords a ``[numerics]`` table may set, with their type: float,
-int, bool, ``"vector"`` (one component per axis) or a tuple of the allowed strings. (A test checks
-this list against the engine's.)"""
+int, bool, ``"vector"`` (one component per axis) or a tuple of the allowed strings. Read from the
+engine's schema (:func:`mpsflow.simulation.option_schema`)."""
+
+OPTION_GROUPS: dict[str, tuple[str, ...]] = {
+    group: tuple(o["name"] for o in _option_schema() if o["group"] == group) for group in dict.fromkeys(o["group"] for o in _option_schema())
+}
+"""The options of each group: ``[numerics]`` may also hold them in a table per group
+(``[numerics.solver]`` with ``cg_tolerance = 1e-7``), read as if written flat."""
 
 INFLOW_KINDS: dict[str, dict[str, Any]] = {
     "reservoir": {"lo": "vector", "hi": "vector", "level": "float"},
@@ -390,9 +390,21 @@ def _inflow(value: Any, path: str, dim: int) -> dict:
 
 
 def _options(value: Any, path: str, dim: int) -> tuple[float, dict[str, Any]]:
+    where = {}  # option -> its key path in the file
+    if isinstance(value, dict):  # [numerics.<group>] tables: their options, as if written flat
+        flat: dict[str, Any] = {}
+        for key, v in value.items():
+            if key in OPTION_GROUPS and key not in OPTIONS and isinstance(v, dict):
+                for name, w in _table(v, f"{path}.{key}", OPTION_GROUPS[key]).items():
+                    if name in value or name in flat:
+                        raise invalid(f"{path}.{key}.{name}", w, "each option once (it is also given elsewhere in [numerics])")
+                    flat[name], where[name] = w, f"{path}.{key}.{name}"
+            else:
+                flat[key] = v
+        value = flat
     t = _table(value, path, ("dt",) + tuple(OPTIONS), ("dt",))
     dt = _positive(t["dt"], f"{path}.dt", "a finite time step > 0 s")
-    options = {key: _typed(v, f"{path}.{key}", OPTIONS[key], dim) for key, v in t.items() if key != "dt"}
+    options = {key: _typed(v, where.get(key, f"{path}.{key}"), OPTIONS[key], dim) for key, v in t.items() if key != "dt"}
     return dt, options
 
 

@@ -15,6 +15,24 @@ from .probes import Probe, Steady
 from .scene import FLUID, Scene, _is_real
 
 
+def option_schema(dim: int = 2) -> list[dict[str, Any]]:
+    """The options of :class:`Simulation` as the engine defines them, in the order it applies
+    them: a list of dicts with ``name``, ``group``, ``type`` ("float", "int", "bool", "choice",
+    "vector"), ``allowed`` (the names of a choice, else what a value must be), ``meanings`` (name →
+    what it is, for a choice), ``default`` (of the "standard" formulation in ``dim`` dimensions),
+    ``defaults`` (formulation → default; None where the option is not in use), ``requires`` and
+    ``doc``."""
+    return _core.option_schema(dim)
+
+
+_SCHEMA = _core.option_schema(2)
+
+
+def _option_names(kind: Optional[str] = None, group: Optional[str] = None) -> tuple[str, ...]:
+    """The names of the options of a type and/or group (from the engine's schema)."""
+    return tuple(o["name"] for o in _SCHEMA if kind in (None, o["type"]) and group in (None, o["group"]))
+
+
 class Simulation:
     """An MPS simulation of a scene.
 
@@ -25,7 +43,9 @@ class Simulation:
     dt : float
         Time step [s] (paper: 1e-3 s at l0 = 0.01 m).
     **options
-        Model and solver options (see :attr:`parameters` for the resolved values):
+        Model and solver options (see :attr:`parameters` for the resolved values; the engine
+        defines them: :func:`option_schema` lists each with its group, type, allowed values and
+        defaults per formulation):
 
         ``formulation`` ("standard" | "mps_basic" | "paper")
             Preset. "paper" is exactly Izumi & Mizuta (2018): one radius 2.1 l0, source term (12)
@@ -95,27 +115,25 @@ class Simulation:
             raise invalid("scene", type(scene).__name__, "an mpsflow.Scene")
         if not (_is_real(dt) and math.isfinite(dt) and dt > 0):
             raise invalid("dt", dt, "a finite time step > 0 s")
-        for key, default in (("number_density_radius", 2.1), ("laplacian_radius", 3.1)):
-            r = options.get(key, default)
-            if not (_is_real(r) and 1 <= r <= 6):
-                raise invalid(key, r, "a radius in spacings within [1, 6] (it must reach the nearest neighbours)")
-        radius = max(float(options.get("number_density_radius", 2.1)), float(options.get("laplacian_radius", 3.1)))
+        for key in _option_names("vector"):  # numpy arrays and tuples as lists of floats
+            if key in options:
+                try:
+                    options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
+                except (TypeError, ValueError):
+                    raise invalid(key, options[key], f"a vector of {scene.dim} floats [m/s²]") from None
+        # every option checked by the engine, and the radii it will use (presets and defaults are its)
+        resolved = _core.resolve_parameters(scene.dim, float(dt), **options)
+        radius = max(resolved["number_density_radius"], resolved["laplacian_radius"])
         if scene.wall_layers < math.ceil(radius - 1e-9):
             raise invalid(
                 "wall_layers",
                 scene.wall_layers,
                 f"at least {math.ceil(radius - 1e-9)} layers to cover the effective radius {radius} l0",
             )
-        porous_only = sorted(k for k in ("resistance", "porosity_smoothing", "porous_pressure", "resistance_gravity") if k in options)
+        porous_only = sorted(k for k in options if k in _option_names(group="porous"))
         if porous_only and not scene.zones:
             raise invalid(porous_only[0], options[porous_only[0]],
                           "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs")
-        for key in ("gravity", "body_force"):
-            if key in options:
-                try:
-                    options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
-                except (TypeError, ValueError):
-                    raise invalid(key, options[key], f"a vector of {scene.dim} floats [m/s²]") from None
         self.scene = scene
         # what a checkpoint needs to make this simulation again (the scene as it is now)
         self._init_args = (copy.deepcopy(scene), float(dt), dict(options))

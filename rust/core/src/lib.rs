@@ -14,6 +14,7 @@ pub mod health;
 pub mod kernel;
 pub mod neighbors;
 pub mod operators;
+pub mod options;
 pub mod parameters;
 pub mod particles;
 pub mod pressure;
@@ -23,6 +24,7 @@ pub mod simulation;
 
 pub use domain::{Aabb, Domain};
 pub use error::{Cause, MpsError, Result};
+pub use options::OptionValue;
 pub use parameters::Parameters;
 pub use particles::{Kind, Particles};
 pub use scene::Scene;

@@ -1,12 +1,10 @@
 //! Python binding of mpsflow-core: converts and validates, nothing else. The physics is in the core.
 
 use mpsflow_core::boundaries::open::{Inflow, InflowBuffer, Outflow, Reservoir};
-use mpsflow_core::effects::collision::Collision;
-use mpsflow_core::effects::porous::{Medium, PorousZone, Resistance, ZoneShape};
+use mpsflow_core::effects::porous::{Medium, PorousZone, ZoneShape};
 use mpsflow_core::kernel::Packing;
-use mpsflow_core::operators::GradientReference;
-use mpsflow_core::pressure::solver::{CgKernel, DEFAULT_TWO_LEVEL_UNKNOWNS, Preconditioner, SolveStats};
-use mpsflow_core::pressure::{ConstraintWeight, DEFAULT_LAPLACIAN_BLEND, PorousPressure, PressureModel, SourceTerm};
+use mpsflow_core::options::{FORMULATIONS, OptionKind, OptionValue};
+use mpsflow_core::pressure::solver::SolveStats;
 use mpsflow_core::scene::SceneBuilder;
 use mpsflow_core::simulation::State;
 use mpsflow_core::{Aabb, Domain, Kind, MpsError, Parameters, Particles, Scene, probes};
@@ -14,7 +12,7 @@ use nalgebra::SVector;
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyString};
 
 /// Raises the matching exception of `mpsflow.errors` (the one hierarchy under `mpsflow.MpsError`).
 fn to_py(py: Python<'_>, e: MpsError) -> PyErr {
@@ -63,280 +61,120 @@ fn to_array2<'py, const D: usize>(py: Python<'py>, v: &[SVector<f64, D>]) -> Bou
     Array2::from_shape_vec((v.len(), D), flat).expect("shape").into_pyarray(py)
 }
 
-/// Options accepted by `Simulation(**options)`, with the parameter each sets.
-const OPTIONS: &[&str] = &[
-    "formulation",
-    "density",
-    "viscosity",
-    "gravity",
-    "body_force",
-    "number_density_radius",
-    "laplacian_radius",
-    "surface_threshold",
-    "relaxation",
-    "compressibility",
-    "source_term",
-    "mixed_source_weight",
-    "clip_negative_pressure",
-    "gradient",
-    "gradient_correction",
-    "pressure_model",
-    "laplacian_blend",
-    "constraint_weight",
-    "collision",
-    "shifting",
-    "collision_distance",
-    "wall_collision_distance",
-    "restitution",
-    "preconditioner",
-    "mic_omega",
-    "cg_tolerance",
-    "cg_max_iterations",
-    "cg_kernel",
-    "resistance",
-    "porosity_smoothing",
-    "porous_pressure",
-    "resistance_gravity",
-    "speed_limit",
-    "max_courant",
-    "neighbor_skin",
-    "courant",
-    "threads",
-    "parallel_threshold",
-];
+/// A Python value as the core's [`OptionValue`]: bool before int (Python's `True` is an `int`),
+/// then str, integers (anything with `__index__`; one too large for i64 as a float), floats
+/// (anything with `__float__`), sequences of floats; anything else as its `str()`.
+fn option_value(v: &Bound<'_, PyAny>) -> PyResult<OptionValue> {
+    if let Ok(b) = v.extract::<bool>() {
+        return Ok(OptionValue::Bool(b));
+    }
+    if let Ok(s) = v.cast::<PyString>() {
+        return Ok(OptionValue::Text(s.to_str()?.to_owned()));
+    }
+    if let Ok(i) = v.extract::<i64>() {
+        return Ok(OptionValue::Int(i));
+    }
+    if let Ok(x) = v.extract::<f64>() {
+        return Ok(OptionValue::Float(x));
+    }
+    if let Ok(xs) = v.extract::<Vec<f64>>() {
+        return Ok(OptionValue::Vector(xs));
+    }
+    Ok(OptionValue::Other(v.str()?.to_string()))
+}
 
-fn parameters<const D: usize>(dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
-    let get = |key: &str| -> Option<Bound<'_, PyAny>> { options.and_then(|o| o.get_item(key).ok().flatten()) };
+fn option_to_py<'py>(py: Python<'py>, v: &OptionValue) -> PyResult<Bound<'py, PyAny>> {
+    Ok(match v {
+        OptionValue::Bool(b) => b.into_pyobject(py)?.to_owned().into_any(),
+        OptionValue::Int(i) => i.into_pyobject(py)?.into_any(),
+        OptionValue::Float(x) => x.into_pyobject(py)?.into_any(),
+        OptionValue::Text(s) | OptionValue::Other(s) => s.as_str().into_pyobject(py)?.into_any(),
+        OptionValue::Vector(xs) => PyList::new(py, xs.iter().copied())?.into_any(),
+    })
+}
+
+/// The core's parameters of `dt` and the keyword options (names, defaults and rules are the
+/// core's: `Parameters::from_options`).
+fn parameters<const D: usize>(py: Python<'_>, dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
+    let mut given = Vec::new();
     if let Some(o) = options {
-        for key in o.keys() {
-            let key: String = key.extract()?;
-            if !OPTIONS.contains(&key.as_str()) {
-                return Err(invalid("option", &key, &format!("one of {}", OPTIONS.join(", "))));
-            }
+        for (key, value) in o.iter() {
+            given.push((key.extract::<String>()?, option_value(&value)?));
         }
     }
-    // an option that must be a string (one of a few names)
-    let text = |key: &str| -> PyResult<Option<String>> {
-        get(key)
-            .map(|v| {
-                v.extract::<String>()
-                    .map_err(|_| invalid(key, v.to_string(), "a string (one of the names listed in help(mpsflow.Simulation))"))
-            })
-            .transpose()
-    };
-    let mut p = match text("formulation")?.as_deref() {
-        None | Some("standard") => Parameters::<D>::standard(dt),
-        Some("paper") => Parameters::<D>::paper(dt),
-        Some("mps_basic") => Parameters::<D>::mps_basic(dt),
-        Some(other) => return Err(invalid("formulation", other, "'standard', 'mps_basic' or 'paper'")),
-    };
-    macro_rules! set {
-        ($key:literal, $t:ty, $field:expr) => {
-            if let Some(v) = get($key) {
-                $field = v.extract::<$t>().map_err(|_| invalid($key, v.to_string(), concat!("a value of type ", stringify!($t))))?;
-            }
-        };
-    }
-    set!("density", f64, p.density);
-    set!("viscosity", f64, p.viscosity);
-    if let Some(v) = get("gravity") {
-        p.gravity = vector("gravity", &v.extract::<Vec<f64>>().map_err(|_| invalid("gravity", v.to_string(), "a vector of floats"))?)?;
-    }
-    if let Some(v) = get("body_force") {
-        p.body_force =
-            vector("body_force", &v.extract::<Vec<f64>>().map_err(|_| invalid("body_force", v.to_string(), "a vector of floats"))?)?;
-    }
-    set!("number_density_radius", f64, p.number_density_radius);
-    set!("laplacian_radius", f64, p.laplacian_radius);
-    set!("surface_threshold", f64, p.surface_threshold);
-    set!("relaxation", f64, p.relaxation);
-    set!("compressibility", f64, p.compressibility);
-    set!("clip_negative_pressure", bool, p.clip_negative_pressure);
-    let mut weight = 0.01;
-    set!("mixed_source_weight", f64, weight);
-    match text("source_term")?.as_deref() {
-        None => {}
-        Some("number_density") => p.source_term = SourceTerm::NumberDensity,
-        Some("mixed") => p.source_term = SourceTerm::Mixed { weight },
-        Some(other) => return Err(invalid("source_term", other, "'number_density' (paper) or 'mixed' (Tanaka & Masunaga 2010)")),
-    }
-    match text("gradient")?.as_deref() {
-        None => {}
-        Some("own") => p.gradient = GradientReference::Own,
-        Some("min") => p.gradient = GradientReference::NeighborMinimum,
-        Some(other) => return Err(invalid("gradient", other, "'own' (paper) or 'min' (Koshizuka & Oka 1996)")),
-    }
-    set!("gradient_correction", bool, p.gradient_correction);
-    match text("pressure_model")?.as_deref() {
-        None => {}
-        Some("laplacian") => p.pressure_model = PressureModel::Laplacian,
-        Some("constraint") => p.use_constraint_pressure(DEFAULT_LAPLACIAN_BLEND),
-        Some(other) => {
-            return Err(invalid(
-                "pressure_model",
-                other,
-                "'laplacian' (the paper's eqs. 5 and 12) or 'constraint' (the number-density constraint's projection)",
-            ));
-        }
-    }
-    match text("constraint_weight")?.as_deref() {
-        None => {}
-        Some(name @ ("mps" | "smooth")) => match &mut p.pressure_model {
-            PressureModel::Constraint { weight, .. } => {
-                *weight = if name == "smooth" { ConstraintWeight::Smooth } else { ConstraintWeight::Mps }
-            }
-            PressureModel::Laplacian => return Err(invalid("constraint_weight", name, "only with pressure_model='constraint'")),
-        },
-        Some(other) => return Err(invalid("constraint_weight", other, "'mps' (eq. 7) or 'smooth' (r_e/r + r/r_e − 2, no slope at r_e)")),
-    }
-    if let Some(v) = get("laplacian_blend") {
-        let blend = v.extract::<f64>().map_err(|_| invalid("laplacian_blend", v.to_string(), "a value of type f64"))?;
-        match &mut p.pressure_model {
-            PressureModel::Constraint { laplacian_blend, .. } => *laplacian_blend = blend,
-            PressureModel::Laplacian => {
-                return Err(invalid(
-                    "laplacian_blend",
-                    v.to_string(),
-                    "only with pressure_model='constraint' (the Laplacian model has no blend)",
-                ));
-            }
-        }
-    }
-    let mut collision = p.collision.is_some();
-    set!("collision", bool, collision);
-    let mut c = p.collision.unwrap_or_default();
-    set!("collision_distance", f64, c.distance_ratio);
-    set!("wall_collision_distance", f64, c.wall_distance_ratio);
-    set!("restitution", f64, c.restitution);
-    p.collision = collision.then_some(Collision { ..c });
-    match text("preconditioner")?.as_deref() {
-        None => {}
-        Some("auto") => {
-            p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 };
-            p.solver.two_level_above = Some(DEFAULT_TWO_LEVEL_UNKNOWNS);
-        }
-        Some("mic0") => {
-            p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 };
-            p.solver.two_level_above = None;
-        }
-        Some("ic0") => p.solver.preconditioner = Preconditioner::IncompleteCholesky,
-        Some("jacobi") => p.solver.preconditioner = Preconditioner::Jacobi,
-        Some("two_level") => p.solver.preconditioner = Preconditioner::TwoLevel,
-        Some(other) => {
-            return Err(invalid(
-                "preconditioner",
-                other,
-                &format!(
-                    "'auto' (default: 'mic0', and 'two_level' from {DEFAULT_TWO_LEVEL_UNKNOWNS} unknowns in 2-D), 'mic0', 'two_level' (IC(0) with aggregate deflation), 'ic0' (the paper's ICCG) or 'jacobi'"
-                ),
-            ));
-        }
-    }
-    if let Some(v) = get("mic_omega") {
-        let omega = v.extract::<f64>().map_err(|_| invalid("mic_omega", v.to_string(), "a float"))?;
-        if !(0.0..=1.0).contains(&omega) {
-            return Err(invalid("mic_omega", omega, "a relaxation ω in [0, 1]"));
-        }
-        p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega };
-    }
-    set!("shifting", f64, p.shifting);
-    match text("resistance")?.as_deref() {
-        None => {}
-        Some("explicit") => p.resistance = Resistance::Explicit,
-        Some("semi_implicit") => p.resistance = Resistance::SemiImplicit,
-        Some(other) => return Err(invalid("resistance", other, "'semi_implicit' (default) or 'explicit' (the paper's eq. 10)")),
-    }
-    set!("porosity_smoothing", bool, p.porosity_smoothing);
-    match text("porous_pressure")?.as_deref() {
-        None => {}
-        Some("local") => p.porous_pressure = PorousPressure::LocalSource,
-        Some("harmonic") => p.porous_pressure = PorousPressure::HarmonicMean,
-        Some(other) => {
-            return Err(invalid(
-                "porous_pressure",
-                other,
-                "'local' (the paper's eq. 12) or 'harmonic' (divergence form, harmonic mean per pair)",
-            ));
-        }
-    }
-    set!("resistance_gravity", f64, p.resistance_gravity);
-    set!("cg_tolerance", f64, p.solver.rel_tolerance);
-    set!("cg_max_iterations", usize, p.solver.max_iterations);
-    match text("cg_kernel")?.as_deref() {
-        None => {}
-        Some("fused") => p.solver.kernel = CgKernel::Fused,
-        Some("faer") => p.solver.kernel = CgKernel::Faer,
-        Some(other) => return Err(invalid("cg_kernel", other, "'fused' (default) or 'faer' (faer's conjugate_gradient)")),
-    }
-    set!("speed_limit", f64, p.health.speed_limit);
-    set!("max_courant", f64, p.health.max_courant);
-    set!("neighbor_skin", f64, p.neighbor_skin);
-    set!("threads", usize, p.threads);
-    set!("parallel_threshold", usize, p.parallel_threshold);
-    set!("courant", f64, p.courant);
-    Ok(p)
+    Parameters::<D>::from_options(dt, &given).map_err(|e| to_py(py, e))
 }
 
 fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> PyResult<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("dt", p.dt)?;
-    d.set_item("density", p.density)?;
-    d.set_item("viscosity", p.viscosity)?;
-    d.set_item("gravity", p.gravity.as_slice().to_vec())?;
-    d.set_item("body_force", p.body_force.as_slice().to_vec())?;
-    d.set_item("number_density_radius", p.number_density_radius)?;
-    d.set_item("laplacian_radius", p.laplacian_radius)?;
-    d.set_item("surface_threshold", p.surface_threshold)?;
-    d.set_item("relaxation", p.relaxation)?;
-    d.set_item("compressibility", p.compressibility)?;
-    match p.source_term {
-        SourceTerm::NumberDensity => d.set_item("source_term", "number_density")?,
-        SourceTerm::Mixed { weight } => {
-            d.set_item("source_term", "mixed")?;
-            d.set_item("mixed_source_weight", weight)?;
-        }
+    for (name, value) in p.to_options() {
+        d.set_item(name, option_to_py(py, &value)?)?;
     }
-    d.set_item("clip_negative_pressure", p.clip_negative_pressure)?;
-    d.set_item("gradient", if p.gradient == GradientReference::Own { "own" } else { "min" })?;
-    d.set_item("gradient_correction", p.gradient_correction)?;
-    match p.pressure_model {
-        PressureModel::Laplacian => d.set_item("pressure_model", "laplacian")?,
-        PressureModel::Constraint { laplacian_blend, weight } => {
-            d.set_item("pressure_model", "constraint")?;
-            d.set_item("laplacian_blend", laplacian_blend)?;
-            d.set_item("constraint_weight", if weight == ConstraintWeight::Smooth { "smooth" } else { "mps" })?;
-        }
-    }
-    d.set_item("collision", p.collision.is_some())?;
-    if let Some(c) = p.collision {
-        d.set_item("collision_distance", c.distance_ratio)?;
-        d.set_item("wall_collision_distance", c.wall_distance_ratio)?;
-        d.set_item("restitution", c.restitution)?;
-    }
-    d.set_item("shifting", p.shifting)?;
-    match p.solver.preconditioner {
-        Preconditioner::Jacobi => d.set_item("preconditioner", "jacobi")?,
-        Preconditioner::IncompleteCholesky => d.set_item("preconditioner", "ic0")?,
-        Preconditioner::ModifiedIncompleteCholesky { omega } => {
-            d.set_item("preconditioner", if p.solver.two_level_above.is_some() { "auto" } else { "mic0" })?;
-            d.set_item("mic_omega", omega)?;
-        }
-        Preconditioner::TwoLevel => d.set_item("preconditioner", "two_level")?,
-    }
-    d.set_item("cg_tolerance", p.solver.rel_tolerance)?;
-    d.set_item("cg_max_iterations", p.solver.max_iterations)?;
-    d.set_item("cg_kernel", if p.solver.kernel == CgKernel::Faer { "faer" } else { "fused" })?;
-    d.set_item("resistance", if p.resistance == Resistance::Explicit { "explicit" } else { "semi_implicit" })?;
-    d.set_item("porosity_smoothing", p.porosity_smoothing)?;
-    d.set_item("porous_pressure", if p.porous_pressure == PorousPressure::HarmonicMean { "harmonic" } else { "local" })?;
-    d.set_item("resistance_gravity", p.resistance_gravity)?;
-    d.set_item("speed_limit", p.health.speed_limit)?;
-    d.set_item("max_courant", p.health.max_courant)?;
-    d.set_item("neighbor_skin", p.neighbor_skin)?;
-    d.set_item("threads", p.threads)?;
-    d.set_item("parallel_threshold", p.parallel_threshold)?;
-    d.set_item("courant", p.courant)?;
     Ok(d)
+}
+
+/// The options of `Simulation(**options)` in `dim` dimensions, in the order the engine applies
+/// them: a list of dicts with name, group, type ("float", "int", "bool", "choice", "vector"),
+/// allowed (the names of a choice, else what a value must be), meanings (name → what it is, for a
+/// choice), default (of the "standard" formulation), defaults (formulation → default; None where
+/// the option is not in use), requires (e.g. "pressure_model='constraint'", or None) and doc.
+#[pyfunction]
+#[pyo3(signature = (dim=2))]
+fn option_schema<'py>(py: Python<'py>, dim: usize) -> PyResult<Bound<'py, PyList>> {
+    fn build<'py, const D: usize>(py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let out = PyList::empty(py);
+        for o in Parameters::<D>::OPTIONS {
+            let d = PyDict::new(py);
+            d.set_item("name", o.name)?;
+            d.set_item("group", o.group)?;
+            d.set_item("type", o.kind.name())?;
+            match o.kind {
+                OptionKind::Choice(names) => {
+                    d.set_item("allowed", names.iter().map(|(n, _)| *n).collect::<Vec<_>>())?;
+                    let meanings = PyDict::new(py);
+                    for (n, what) in names {
+                        meanings.set_item(n, what)?;
+                    }
+                    d.set_item("meanings", meanings)?;
+                }
+                _ => {
+                    d.set_item("allowed", o.allowed)?;
+                    d.set_item("meanings", py.None())?;
+                }
+            }
+            let defaults = PyDict::new(py);
+            for (f, _) in FORMULATIONS {
+                defaults.set_item(f, o.default_in(f).map(|v| option_to_py(py, &v)).transpose()?)?;
+            }
+            d.set_item("default", defaults.get_item(FORMULATIONS[0].0)?)?;
+            d.set_item("defaults", defaults)?;
+            d.set_item(
+                "requires",
+                o.requires.map(|r| if r.value == "True" { r.option.to_string() } else { format!("{}='{}'", r.option, r.value) }),
+            )?;
+            d.set_item("doc", o.doc)?;
+            out.append(d)?;
+        }
+        Ok(out)
+    }
+    match dim {
+        2 => build::<2>(py),
+        3 => build::<3>(py),
+        other => Err(invalid("dim", other, "2 or 3")),
+    }
+}
+
+/// The parameters `Simulation(scene, dt, **options)` runs with in `dim` dimensions, as
+/// `Simulation.parameters` gives them (before `speed_limit` 0 is derived from the scene); raises
+/// what the engine raises for an invalid option.
+#[pyfunction]
+#[pyo3(signature = (dim, dt, **options))]
+fn resolve_parameters<'py>(py: Python<'py>, dim: usize, dt: f64, options: Option<&Bound<'py, PyDict>>) -> PyResult<Bound<'py, PyDict>> {
+    match dim {
+        2 => parameters_dict(py, &parameters::<2>(py, dt, options)?),
+        3 => parameters_dict(py, &parameters::<3>(py, dt, options)?),
+        other => Err(invalid("dim", other, "2 or 3")),
+    }
 }
 
 enum Engine {
@@ -515,7 +353,7 @@ impl Simulation {
                         outflow,
                         packing,
                     )?,
-                    parameters::<2>(dt, options)?,
+                    parameters::<2>(py, dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
             ),
@@ -535,7 +373,7 @@ impl Simulation {
                         outflow,
                         packing,
                     )?,
-                    parameters::<3>(dt, options)?,
+                    parameters::<3>(py, dt, options)?,
                 )
                 .map_err(|e| to_py(py, e))?,
             ),
@@ -911,4 +749,6 @@ mod _core {
     use super::Simulation;
     #[pymodule_export]
     use super::build_particles;
+    #[pymodule_export]
+    use super::{option_schema, resolve_parameters};
 }
