@@ -1,5 +1,6 @@
 //! Physical and numerical parameters of a simulation, with the paper's formulation and the
-//! reference practice of the Koshizuka lab (MPS-Basic) as presets.
+//! reference practice of the Koshizuka lab (MPS-Basic) as presets. The options that set them by
+//! name (Python keywords, scene files) are the schema of [`crate::options`].
 
 use crate::effects::collision::Collision;
 use crate::effects::porous::Resistance;
