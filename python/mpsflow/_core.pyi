@@ -66,3 +66,12 @@ def build_scene(scene: dict[str, Any]) -> dict[str, Any]:
     """The particles of a scene description (``mpsflow.Scene.description()``): ``positions``
     (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``, ``solids`` (M, 2 dim) and ``lattice``
     (the hexagonal packing's spacings (a, b), or None)."""
+
+def option_schema(dim: int = 2) -> list[dict[str, Any]]:
+    """The options of ``Simulation(**options)`` in ``dim`` dimensions, in the order the engine applies
+    them: dicts with name, group, type, allowed, meanings, default, defaults (per formulation),
+    requires and doc."""
+
+def resolve_parameters(dim: int, dt: float, **options: Any) -> dict[str, Any]:
+    """The parameters ``options`` give (as ``Simulation.parameters``, before ``speed_limit`` 0 is
+    derived from the scene); raises ``InvalidParameterError`` for an invalid option."""
