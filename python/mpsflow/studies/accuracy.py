@@ -43,6 +43,7 @@ import time
 from typing import Any, Iterable, Optional, Sequence
 
 from ..constants import G
+from ..simulation import option_schema
 from ..files import atomic_path, atomic_write, read_rows, write_csv as _write_table
 from . import read_data
 
@@ -66,8 +67,11 @@ METRICS = {
 }
 """What each case's ``error`` column is."""
 
-ENGINE_DEFAULTS: dict[str, Any] = {"cg_tolerance": 1e-8, "preconditioner": "auto", "laplacian_radius": 3.1, "source_term": "number_density"}
-"""The Simulation defaults (formulation "standard") of the knobs the study turns."""
+ENGINE_DEFAULTS: dict[str, Any] = {
+    name: next(o["default"] for o in option_schema(2) if o["name"] == name)
+    for name in ("cg_tolerance", "preconditioner", "laplacian_radius", "source_term")
+}
+"""The Simulation defaults (formulation "standard", from the engine's option schema) of the knobs the study turns."""
 
 # defaults of the package for each case (case functions and Simulation defaults), the ladders'
 # base settings; a row is marked "default" when its settings are these
