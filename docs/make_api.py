@@ -138,7 +138,8 @@ def _public(module: Any) -> list[str]:
     names = getattr(module, "__all__", None)
     if names is None:
         names = [
-            n for n, v in vars(module).items()
+            n
+            for n, v in vars(module).items()
             if not n.startswith("_") and (inspect.isfunction(v) or inspect.isclass(v)) and getattr(v, "__module__", None) == module.__name__
         ]
     return list(names)
@@ -154,7 +155,10 @@ def _class(cls: Any, lines: list[str]) -> None:
             lines += [f"#### property `{cls.__name__}.{name}`", ""] + _block(_doc(member.fget) if member.fget else "")
         elif isinstance(member, (staticmethod, classmethod)):
             fn = member.__func__
-            lines += [f"#### {type(member).__name__} `{cls.__name__}.{name}{_signature(fn, drop_self=isinstance(member, classmethod))}`", ""]
+            lines += [
+                f"#### {type(member).__name__} `{cls.__name__}.{name}{_signature(fn, drop_self=isinstance(member, classmethod))}`",
+                "",
+            ]
             lines += _block(_doc(fn))
         elif inspect.isfunction(member):
             lines += [f"#### method `{cls.__name__}.{name}{_signature(member, drop_self=True)}`", ""] + _block(_doc(member))
@@ -215,7 +219,11 @@ def render() -> str:
             obj = getattr(module, member_name, None)
             if name == "mpsflow":
                 # the package: list what it exports, documented in the modules below
-                kind = "module" if inspect.ismodule(obj) else ("class" if inspect.isclass(obj) else ("function" if callable(obj) else "constant"))
+                kind = (
+                    "module"
+                    if inspect.ismodule(obj)
+                    else ("class" if inspect.isclass(obj) else ("function" if callable(obj) else "constant"))
+                )
                 where = obj.__name__ if inspect.ismodule(obj) else getattr(obj, "__module__", name)
                 lines.append(f"- `mpsflow.{member_name}` ({kind}, from `{where}`)")
                 continue

@@ -10,7 +10,6 @@ import tempfile
 
 import numpy as np
 import pytest
-
 from mpsflow.files import read_csv as _read_csv
 from mpsflow.studies import DATA
 

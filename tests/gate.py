@@ -27,9 +27,8 @@ import sys
 import time
 from typing import Callable
 
-import numpy as np
-
 import mpsflow as mf
+import numpy as np
 from mpsflow import cases
 
 

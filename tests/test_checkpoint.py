@@ -5,12 +5,10 @@ from __future__ import annotations
 
 import json
 import os
-import zipfile
-
-import numpy as np
-import pytest
 
 import mpsflow as mf
+import numpy as np
+import pytest
 from mpsflow import checkpoint as cp
 
 
@@ -36,7 +34,9 @@ def assert_identical(a, b):
         if isinstance(a[key], np.ndarray):
             assert a[key].dtype == b[key].dtype and a[key].shape == b[key].shape, key
             # bit for bit: the same bytes, not merely close
-            assert a[key].tobytes() == b[key].tobytes(), f"{key} differs: max |Δ| = {np.max(np.abs(a[key].astype(float) - b[key].astype(float)))}"
+            assert a[key].tobytes() == b[key].tobytes(), (
+                f"{key} differs: max |Δ| = {np.max(np.abs(a[key].astype(float) - b[key].astype(float)))}"
+            )
         else:
             assert a[key] == b[key], key
 

@@ -1,9 +1,8 @@
 """Dam break in the Koshizuka & Oka (1996) geometry: surge front against experiments, no time shift."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from conftest import read_csv
 
 G = 9.81

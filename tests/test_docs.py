@@ -24,7 +24,17 @@ def test_api_reference_is_up_to_date():
 
 def test_api_reference_documents_the_public_functions_with_their_docstrings():
     text = (DOCS / "api.md").read_text(encoding="utf-8")
-    for name in ("load(", "dump(", "shipped(", "sweep(", "plot_free_surface(", "write_snapshot(", "class `Recorder(", "class `Case(", "class `Simulation("):
+    for name in (
+        "load(",
+        "dump(",
+        "shipped(",
+        "sweep(",
+        "plot_free_surface(",
+        "write_snapshot(",
+        "class `Recorder(",
+        "class `Case(",
+        "class `Simulation(",
+    ):
         assert name in text, name
     assert " at 0x" not in text  # no memory addresses: the file is reproducible
     # every public function of the new modules has a docstring that says what it returns

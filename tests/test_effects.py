@@ -2,9 +2,8 @@
 
 import copy
 
-import pytest
-
 import mpsflow as mf
+import pytest
 
 
 def test_a_plain_scene_runs_no_porous_or_open_boundary_code():
@@ -42,7 +41,10 @@ def test_turning_off_the_free_surface_of_water_with_air_above_is_an_error():
     assert "free_surface" not in mf.cases.poiseuille().effects
 
 
-@pytest.mark.parametrize("option, value", [("resistance", "explicit"), ("porosity_smoothing", False), ("porous_pressure", "harmonic"), ("resistance_gravity", 9.81)])
+@pytest.mark.parametrize(
+    "option, value",
+    [("resistance", "explicit"), ("porosity_smoothing", False), ("porous_pressure", "harmonic"), ("resistance_gravity", 9.81)],
+)
 def test_porous_options_in_a_scene_without_porous_zones_are_an_error(option, value):
     base = mf.cases.dam_break(spacing=0.02)
     with pytest.raises(mf.InvalidParameterError, match=option):

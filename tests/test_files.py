@@ -6,10 +6,9 @@ import os
 import pathlib
 
 import meshio
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from mpsflow import constants, files
 
 PACKAGE = pathlib.Path(mf.__file__).resolve().parent
@@ -123,6 +122,10 @@ def test_g_is_defined_once_and_used_by_the_cases_and_the_media():
         for node in ast.walk(tree):
             if isinstance(node, ast.Constant) and node.value == 9.81:
                 found.append(f"{path.relative_to(PACKAGE)}:{node.lineno}")
-            if isinstance(node, ast.Assign) and isinstance(node.value, ast.Constant) and any(isinstance(t, ast.Name) and t.id in ("G", "g") for t in node.targets):
+            if (
+                isinstance(node, ast.Assign)
+                and isinstance(node.value, ast.Constant)
+                and any(isinstance(t, ast.Name) and t.id in ("G", "g") for t in node.targets)
+            ):
                 found.append(f"{path.relative_to(PACKAGE)}:{node.lineno} assigns {ast.unparse(node)}")
     assert not found, found

@@ -17,17 +17,23 @@ from __future__ import annotations
 import math
 import os
 
+import mpsflow as mf
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
-import mpsflow as mf
-
 # The default profile is derandomized (the same examples every run: no flaky CI); for a real fuzzing
 # session run with HYPOTHESIS_PROFILE=fuzz (random, many more examples).
-settings.register_profile("default", max_examples=60, deadline=3000, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
-settings.register_profile("fuzz", max_examples=int(os.environ.get("MPSFLOW_FUZZ_EXAMPLES", "1000")), deadline=5000, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+settings.register_profile(
+    "default", max_examples=60, deadline=3000, derandomize=True, suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much]
+)
+settings.register_profile(
+    "fuzz",
+    max_examples=int(os.environ.get("MPSFLOW_FUZZ_EXAMPLES", "1000")),
+    deadline=5000,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much],
+)
 SETTINGS = settings(settings.get_profile(os.environ.get("HYPOTHESIS_PROFILE", "default")))
 NAN, INF = float("nan"), float("inf")
 
@@ -110,7 +116,10 @@ def tiny_scene(spacing=0.05, dim=2):
 
 # --- shapes ---------------------------------------------------------------------------------------
 @SETTINGS
-@given(mostly(coords(2) | coords(3) | st.lists(numbers, max_size=4)), mostly(coords(2, 0.3, 1) | coords(3, 0.3, 1) | st.lists(numbers, max_size=4)))
+@given(
+    mostly(coords(2) | coords(3) | st.lists(numbers, max_size=4)),
+    mostly(coords(2, 0.3, 1) | coords(3, 0.3, 1) | st.lists(numbers, max_size=4)),
+)
 @example(("a", "b"), (1, 1))  # was a bare ValueError from float("a")
 @example([[0], [0]], (1, 1))  # was a bare TypeError
 @example(None, (1, 1))  # was a bare TypeError
@@ -122,7 +131,14 @@ def test_box(lo, hi):
 
 
 @SETTINGS
-@given(st.one_of(anything, st.lists(st.one_of(st.lists(numbers, max_size=3), anything), max_size=5), st.lists(coords(2), max_size=6), st.lists(st.lists(numbers, min_size=2, max_size=2), min_size=3, max_size=5)))
+@given(
+    st.one_of(
+        anything,
+        st.lists(st.one_of(st.lists(numbers, max_size=3), anything), max_size=5),
+        st.lists(coords(2), max_size=6),
+        st.lists(st.lists(numbers, min_size=2, max_size=2), min_size=3, max_size=5),
+    )
+)
 @example([(0, 0), (1,), (1, 1)])  # was an IndexError
 @example([1, 2, 3])  # was a bare TypeError
 @example(None)
@@ -182,9 +198,25 @@ def operations(draw, dim):
         elif kind == "reservoir":
             ops.append(("add_reservoir", (draw(box_like(dim)), draw(st.one_of(numbers, st.floats(-0.5, 0.7)))), {}))
         elif kind == "outflow":
-            ops.append(("add_outflow", (draw(st.one_of(numbers, st.floats(-0.5, 0.5), junk)),), {"side": draw(st.one_of(st.sampled_from(["left", "right"]), anything))}))
+            ops.append(
+                (
+                    "add_outflow",
+                    (draw(st.one_of(numbers, st.floats(-0.5, 0.5), junk)),),
+                    {"side": draw(st.one_of(st.sampled_from(["left", "right"]), anything))},
+                )
+            )
         elif kind == "periodic":
-            ops.append(("set_periodic", (draw(st.one_of(st.integers(-1, 3), anything)), draw(st.one_of(st.floats(-0.5, 0.5), numbers, junk)), draw(st.one_of(st.floats(-0.5, 0.8), numbers, junk))), {}))
+            ops.append(
+                (
+                    "set_periodic",
+                    (
+                        draw(st.one_of(st.integers(-1, 3), anything)),
+                        draw(st.one_of(st.floats(-0.5, 0.5), numbers, junk)),
+                        draw(st.one_of(st.floats(-0.5, 0.8), numbers, junk)),
+                    ),
+                    {},
+                )
+            )
         else:
             ops.append(("set_domain", (draw(box_like(dim)),), {}))
     return ops
@@ -356,7 +388,12 @@ def test_run_arguments(until, every, callback, progress):
 
 
 @SETTINGS
-@given(x=mostly(st.floats(-0.1, 0.3)), axis=mostly(st.integers(-1, 3)), width=mostly(st.none() | st.floats(0, 0.2)), bin=mostly(st.none() | st.floats(1e-9, 0.1)))
+@given(
+    x=mostly(st.floats(-0.1, 0.3)),
+    axis=mostly(st.integers(-1, 3)),
+    width=mostly(st.none() | st.floats(0, 0.2)),
+    bin=mostly(st.none() | st.floats(1e-9, 0.1)),
+)
 @example(x=0.05, axis=0, width=None, bin=1e-300)  # was a PanicException (index out of bounds)
 @example(x=0.05, axis=5, width=None, bin=None)  # was a PanicException (matrix index out of bounds)
 @example(x=0.05, axis=-1, width=None, bin=None)  # was an OverflowError
@@ -379,13 +416,46 @@ def maybe(valid):
 
 
 CASES = {
-    "hydrostatic_tank": dict(spacing=st.floats(0.02, 0.05), depth=st.floats(0.05, 0.2), width=st.floats(0.1, 0.3), dt=st.floats(1e-4, 2e-3)),
-    "dam_break": dict(spacing=st.floats(0.03, 0.06), dt=st.none() | st.floats(1e-4, 2e-3), dim=st.sampled_from([2, 3]), depth=st.none() | st.floats(0.06, 0.12)),
-    "poiseuille": dict(spacing=st.sampled_from([5e-5, 1e-4]), width=st.floats(5e-4, 1.5e-3), body_force=st.floats(-1e-3, 1e-3), viscosity=st.floats(1e-7, 1e-5), dt=st.floats(1e-4, 1e-3), period=st.integers(1, 16)),
-    "porous_channel": dict(medium=media, hydraulic_gradient=st.floats(-1, 1), spacing=st.floats(0.02, 0.05), cells=st.integers(1, 12), dt=st.floats(1e-4, 2e-3)),
-    "brinkman_channel": dict(medium=media, hydraulic_gradient=st.floats(-1, 1), spacing=st.sampled_from([5e-5, 1e-4]), width=st.floats(5e-4, 1.5e-3), viscosity=st.floats(1e-7, 1e-5), dt=st.floats(1e-4, 1e-3), period=st.integers(1, 16)),
+    "hydrostatic_tank": dict(
+        spacing=st.floats(0.02, 0.05), depth=st.floats(0.05, 0.2), width=st.floats(0.1, 0.3), dt=st.floats(1e-4, 2e-3)
+    ),
+    "dam_break": dict(
+        spacing=st.floats(0.03, 0.06),
+        dt=st.none() | st.floats(1e-4, 2e-3),
+        dim=st.sampled_from([2, 3]),
+        depth=st.none() | st.floats(0.06, 0.12),
+    ),
+    "poiseuille": dict(
+        spacing=st.sampled_from([5e-5, 1e-4]),
+        width=st.floats(5e-4, 1.5e-3),
+        body_force=st.floats(-1e-3, 1e-3),
+        viscosity=st.floats(1e-7, 1e-5),
+        dt=st.floats(1e-4, 1e-3),
+        period=st.integers(1, 16),
+    ),
+    "porous_channel": dict(
+        medium=media, hydraulic_gradient=st.floats(-1, 1), spacing=st.floats(0.02, 0.05), cells=st.integers(1, 12), dt=st.floats(1e-4, 2e-3)
+    ),
+    "brinkman_channel": dict(
+        medium=media,
+        hydraulic_gradient=st.floats(-1, 1),
+        spacing=st.sampled_from([5e-5, 1e-4]),
+        width=st.floats(5e-4, 1.5e-3),
+        viscosity=st.floats(1e-7, 1e-5),
+        dt=st.floats(1e-4, 1e-3),
+        period=st.integers(1, 16),
+    ),
     "porous_dam_break": dict(medium=st.none() | media, spacing=st.floats(0.03, 0.06), dt=st.none() | st.floats(1e-4, 2e-3)),
-    "paper_seepage": dict(medium=st.none() | media, h2=st.floats(0.0, 0.45), spacing=st.floats(0.02, 0.05), dt=st.floats(1e-4, 2e-3), inflow=st.sampled_from(["buffer", "reservoir", "pump"]), initial=st.sampled_from(["dupuit", "full", "empty"]), apron=st.floats(0.0, 0.2), outflow=st.none() | st.floats(-0.2, 0.1)),
+    "paper_seepage": dict(
+        medium=st.none() | media,
+        h2=st.floats(0.0, 0.45),
+        spacing=st.floats(0.02, 0.05),
+        dt=st.floats(1e-4, 2e-3),
+        inflow=st.sampled_from(["buffer", "reservoir", "pump"]),
+        initial=st.sampled_from(["dupuit", "full", "empty"]),
+        apron=st.floats(0.0, 0.2),
+        outflow=st.none() | st.floats(-0.2, 0.1),
+    ),
 }
 
 

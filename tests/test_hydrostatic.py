@@ -2,10 +2,9 @@
 
 import json
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 
 RHO, G = 1000.0, 9.81
 
@@ -35,7 +34,9 @@ def test_layer_pressure_within_5_percent_of_hydrostatic(tank):
     exact = RHO * G * (H - z)
     below_top_two = slice(0, len(mean) - 2)
     error = (mean - exact)[below_top_two] / exact[below_top_two]
-    print(f"hydrostatic layer pressure error: max {np.abs(error).max():.4f}, bulk (lower half) {np.abs(error[: len(error) // 2]).max():.4f}")
+    print(
+        f"hydrostatic layer pressure error: max {np.abs(error).max():.4f}, bulk (lower half) {np.abs(error[: len(error) // 2]).max():.4f}"
+    )
     # the bound: 5 % for every layer below the top two
     assert np.abs(error).max() <= 0.05, np.round(error, 3)
 

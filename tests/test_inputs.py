@@ -1,9 +1,8 @@
 """Bad input raises a clear error naming the parameter; an unstable run stops and keeps its state."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 
 
 def small_scene(**kw):

@@ -7,16 +7,35 @@ import pathlib
 import subprocess
 import sys
 
-import pytest
-
 import mpsflow as mf
+import pytest
 from mpsflow import studies
 
 PACKAGE = pathlib.Path(mf.__file__).resolve().parent
 REPO = pathlib.Path(__file__).resolve().parents[1]
-LIBRARY = ["__init__", "scene", "simulation", "media", "cases", "errors", "scenefile", "probes", "output", "plots", "sweep", "checkpoint", "files", "constants"]
-DATA_FILES = ["buchner2002_dambreak_wall_pressure_jaxsph.csv", "koshizuka_oka_1996_front_pysph.csv", "martin_moyce_1952_front_n2_a1.125in_pysph.csv",
-              "martin_moyce_1952_front_n2_lethe.csv", "morris1997_poiseuille_startup_analytic.csv"]
+LIBRARY = [
+    "__init__",
+    "scene",
+    "simulation",
+    "media",
+    "cases",
+    "errors",
+    "scenefile",
+    "probes",
+    "output",
+    "plots",
+    "sweep",
+    "checkpoint",
+    "files",
+    "constants",
+]
+DATA_FILES = [
+    "buchner2002_dambreak_wall_pressure_jaxsph.csv",
+    "koshizuka_oka_1996_front_pysph.csv",
+    "martin_moyce_1952_front_n2_a1.125in_pysph.csv",
+    "martin_moyce_1952_front_n2_lethe.csv",
+    "morris1997_poiseuille_startup_analytic.csv",
+]
 
 
 def _imports(path: pathlib.Path) -> list[str]:
@@ -45,7 +64,9 @@ def test_the_library_modules_do_not_import_the_studies():
 def test_the_studies_are_a_subpackage_and_bench_keeps_its_command_line_name():
     from mpsflow.studies import accuracy, bench, paper, stability
 
-    assert {m.__name__ for m in (accuracy, bench, paper, stability)} == {f"mpsflow.studies.{n}" for n in ("accuracy", "bench", "paper", "stability")}
+    assert {m.__name__ for m in (accuracy, bench, paper, stability)} == {
+        f"mpsflow.studies.{n}" for n in ("accuracy", "bench", "paper", "stability")
+    }
     import mpsflow.bench
 
     assert mpsflow.bench.main is bench.main

@@ -1,13 +1,12 @@
 """Tests of mpsflow.media: porous media, Forchheimer coefficients, grain laws."""
 
-from mpsflow import media
-from mpsflow.errors import MpsError
-
 import dataclasses
 import math
 
 import numpy as np
 import pytest
+from mpsflow import media
+from mpsflow.errors import MpsError
 
 Medium = media.Medium
 

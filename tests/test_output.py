@@ -4,10 +4,9 @@ the data they draw, and `mpsflow run`."""
 import os
 import xml.etree.ElementTree as ET
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from mpsflow import output, plots, probes, scenefile
 
 meshio = pytest.importorskip("meshio")
@@ -153,7 +152,15 @@ def test_case_run_and_the_run_command_write_the_outputs(tmp_path):
     out = tmp_path / "out"
     assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
     names = sorted(os.listdir(out))
-    assert names == ["bottom_pressure.csv", "depth.csv", "particles.pvd", "particles_000000.vtu", "particles_000001.vtu", "particles_000002.vtu", "speed.csv"]
+    assert names == [
+        "bottom_pressure.csv",
+        "depth.csv",
+        "particles.pvd",
+        "particles_000000.vtu",
+        "particles_000001.vtu",
+        "particles_000002.vtu",
+        "speed.csv",
+    ]
     depth = output.read_csv(out / "depth.csv")
     assert depth["t"][0] == 0 and depth["t"][-1] == pytest.approx(0.1) and len(depth["t"]) == 3
     # the same case in Python: the recorded series are those of the run, written the same way

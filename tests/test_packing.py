@@ -1,10 +1,9 @@
 """The hexagonal packing (``Scene(packing="hexagonal")``): one lattice for water and walls, its
 constants, and what it refuses. Its effect on a tank at rest is in ``tests/test_stability.py``."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 
 
 def tank(packing):
@@ -55,11 +54,14 @@ def test_the_simulation_takes_the_hexagonal_lattices_n0():
     assert np.allclose(sim.number_density[middle], sim.kernel["n0"], rtol=1e-3)
 
 
-@pytest.mark.parametrize("make, match", [
-    (lambda: mf.Scene(spacing=0.02, dim=3, packing="hexagonal"), "packing"),
-    (lambda: mf.Scene(spacing=0.02, dim=2, packing="triangular"), "packing"),
-    (lambda: mf.Scene(spacing=0.02, dim=2, packing=1), "packing"),
-])
+@pytest.mark.parametrize(
+    "make, match",
+    [
+        (lambda: mf.Scene(spacing=0.02, dim=3, packing="hexagonal"), "packing"),
+        (lambda: mf.Scene(spacing=0.02, dim=2, packing="triangular"), "packing"),
+        (lambda: mf.Scene(spacing=0.02, dim=2, packing=1), "packing"),
+    ],
+)
 def test_bad_packings_are_refused(make, match):
     with pytest.raises(mf.InvalidParameterError, match=match):
         make()

@@ -1,9 +1,8 @@
 """Start-up plane Poiseuille flow against the series solution (Morris et al. 1997)."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from conftest import read_csv
 
 

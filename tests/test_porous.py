@@ -2,12 +2,11 @@
 Brinkman–Forchheimer channel, an n = 1 zone, the explicit/semi-implicit resistance, and a surge
 running into a porous block."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-from scipy.integrate import solve_bvp
-
-import mpsflow as mf
 from mpsflow.media import GLASS_BEADS, GRAVEL_1, GRAVEL_2
+from scipy.integrate import solve_bvp
 
 G = 9.81
 MEDIA = [GRAVEL_1, GRAVEL_2, GLASS_BEADS]
@@ -56,7 +55,9 @@ def brinkman_forchheimer(medium, i, nu, width):
         return np.vstack([s[1], medium.porosity / nu * G * (medium.a * s[0] + medium.b * s[0] * np.abs(s[0]) - i)])
 
     y = np.linspace(0, width, 201)
-    sol = solve_bvp(rhs, lambda a, b: np.array([a[0], b[0]]), y, np.vstack([np.full_like(y, 1e-5), np.zeros_like(y)]), tol=1e-8, max_nodes=100000)
+    sol = solve_bvp(
+        rhs, lambda a, b: np.array([a[0], b[0]]), y, np.vstack([np.full_like(y, 1e-5), np.zeros_like(y)]), tol=1e-8, max_nodes=100000
+    )
     assert sol.success
     return sol
 

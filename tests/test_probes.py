@@ -1,10 +1,9 @@
 """Probes: one class per kind; the same objects serve Simulation.run (their own time series), the
 scene files (kind and params) and the Recorder (measure → CSV columns)."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from mpsflow import output, probes
 
 
@@ -58,8 +57,10 @@ def test_the_module_docstring_lists_every_kind_with_its_parameters_and_columns()
     assert sorted(lines) == sorted(probes.KINDS)
     for kind, cls in probes.KINDS.items():
         assert f" {cls.__name__}(" in lines[kind]
-        text, rest = probes.__doc__[probes.__doc__.index(lines[kind]):].split(")", 1)
-        assert rest.split("\n")[0].split() == [c + "," for c in cls.columns[:-1]] + [cls.columns[-1]] + (["(profile)"] if cls.profile else []), kind
+        text, rest = probes.__doc__[probes.__doc__.index(lines[kind]) :].split(")", 1)
+        assert rest.split("\n")[0].split() == [c + "," for c in cls.columns[:-1]] + [cls.columns[-1]] + (
+            ["(profile)"] if cls.profile else []
+        ), kind
         for name, (_, default) in cls.parameters.items():
             assert (name + "*" if default is probes.REQUIRED else name) in text, (kind, name)
 

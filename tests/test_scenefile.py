@@ -2,10 +2,9 @@
 
 import copy
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from mpsflow import scenefile as sf
 
 SHIPPED = ["dam_break", "hydrostatic_tank", "paper_seepage", "poiseuille", "porous_channel", "porous_dam_break"]
@@ -76,17 +75,31 @@ def _full_scene():
     return scene
 
 
-OPTIONS = {"formulation": "mps_basic", "gravity": [0.0, -9.8], "viscosity": 1.5e-6, "collision": False, "cg_max_iterations": 400, "preconditioner": "ic0", "cg_tolerance": 1e-7}
+OPTIONS = {
+    "formulation": "mps_basic",
+    "gravity": [0.0, -9.8],
+    "viscosity": 1.5e-6,
+    "collision": False,
+    "cg_max_iterations": 400,
+    "preconditioner": "ic0",
+    "cg_tolerance": 1e-7,
+}
 
 
 def test_round_trip_builder_to_toml_to_scene_builds_identical_particles(tmp_path):
     scene = _full_scene()
-    probes = [mf.probes.SurgeFront(name="front"), mf.probes.Pressure([0.1, 0.05], radius=0.03, name="p"),
-              mf.probes.VelocityProfile(0.1, name="prof"), mf.probes.Discharge(0.2, band=0.04, direction=-1, name="q"),
-              mf.probes.HydraulicGradient(0.3, mf.probes.Depth(0.05), 0.25, name="i"),
-              mf.probes.SurfaceProfile([0.05, 0.15, 0.25], name="surface")]
+    probes = [
+        mf.probes.SurgeFront(name="front"),
+        mf.probes.Pressure([0.1, 0.05], radius=0.03, name="p"),
+        mf.probes.VelocityProfile(0.1, name="prof"),
+        mf.probes.Discharge(0.2, band=0.04, direction=-1, name="q"),
+        mf.probes.HydraulicGradient(0.3, mf.probes.Depth(0.05), 0.25, name="i"),
+        mf.probes.SurfaceProfile([0.05, 0.15, 0.25], name="surface"),
+    ]
     output = sf.OutputSettings(folder="here", vtk_every=0.1, fluid_only=True, csv=False, plot=True)
-    path = sf.dump(scene, tmp_path / "full.toml", dt=7e-4, options=OPTIONS, until=0.5, every=0.01, probes=probes, output=output, title="all of it")
+    path = sf.dump(
+        scene, tmp_path / "full.toml", dt=7e-4, options=OPTIONS, until=0.5, every=0.01, probes=probes, output=output, title="all of it"
+    )
     case = sf.load(path)
     a, b = scene.build(), case.scene.build()
     assert a.keys() == b.keys()
@@ -160,8 +173,8 @@ def test_round_trip_of_a_buffer_inflow_and_its_inflow_shape():
             assert np.array_equal(a[key], b[key]), key
         assert sf.dumps(case) == text
     text = sf.dumps(_buffer_scene(), dt=1e-3)
-    start = text.index('inflow = {')
-    no_inflow = text[:start] + text[text.index("\n", start) + 1:]
+    start = text.index("inflow = {")
+    no_inflow = text[:start] + text[text.index("\n", start) + 1 :]
     with pytest.raises(mf.InvalidParameterError) as e:
         sf.loads(no_inflow)  # an inflow shape without its buffer
     assert e.value.name == "scene.shapes[2].kind" and "buffer" in e.value.allowed
@@ -192,8 +205,8 @@ def test_the_seepage_file_records_the_probes_of_seepage_probes():
 
 
 BAD = [
-    ('hi = [0.15, 0.3]', 'hi = [-0.15, 0.3]', "scene.shapes[1].hi", "hi > lo"),
-    ('hi = [0.15, 0.3]', 'hi = [0.15, 0.3, 0.1]', "scene.shapes[1].hi", "2 numbers"),
+    ("hi = [0.15, 0.3]", "hi = [-0.15, 0.3]", "scene.shapes[1].hi", "hi > lo"),
+    ("hi = [0.15, 0.3]", "hi = [0.15, 0.3, 0.1]", "scene.shapes[1].hi", "2 numbers"),
     ('kind = "water"', 'kind = "lava"', "scene.shapes[1].kind", "'open_tank'"),
     ('kind = "water"', 'kind = "water"\ncolour = "blue"', "scene.shapes[1].colour", "kind, lo, hi"),
     ("dim = 2", "dim = 4", "scene.dim", "2 or 3"),

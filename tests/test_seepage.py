@@ -5,14 +5,11 @@ References: 1-D Forchheimer velocity at the run's own gradient (the issue's chec
 Dupuit–Forchheimer theory of unconfined seepage (free-surface slope as the local gradient), and
 mass conservation."""
 
-import math
-
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
-from mpsflow.studies.paper import fit_forchheimer, fit_forchheimer_a, run_seepage
 from mpsflow.probes import Depth, Discharge, seepage_probes, steady
+from mpsflow.studies.paper import fit_forchheimer, fit_forchheimer_a, run_seepage
 
 H2 = 0.20  # the middle of the paper's range of depths (0.04–0.30 m in `mpsflow paper`)
 
@@ -25,8 +22,7 @@ def seepage():
     n_start = int(sim.fluid.sum())
     probes = seepage_probes(sim)
     face = Depth(sim.info["L"] - sim.spacing, band=2 * sim.spacing, name="depth_at_inflow")
-    rule = steady(probes["discharge_middle"], probes["u_middle"], probes["u_outflow"], rtol=0.03, window=4.0,
-                  max_time=30.0, min_time=6.0)
+    rule = steady(probes["discharge_middle"], probes["u_middle"], probes["u_outflow"], rtol=0.03, window=4.0, max_time=30.0, min_time=6.0)
     counts = []
 
     def count(s):
@@ -194,8 +190,25 @@ def test_paper_command_writes_its_table_figure_and_csv(tmp_path):
     from mpsflow.studies.paper import read_csv
 
     out = tmp_path / "paper"
-    main(["paper", "--medium", "gravel1", "--h2", "0.12", "0.2", "--spacing", "0.02", "--max-time", "6",
-          "--window", "2", "--out", str(out), "--quiet"])
+    main(
+        [
+            "paper",
+            "--medium",
+            "gravel1",
+            "--h2",
+            "0.12",
+            "0.2",
+            "--spacing",
+            "0.02",
+            "--max-time",
+            "6",
+            "--window",
+            "2",
+            "--out",
+            str(out),
+            "--quiet",
+        ]
+    )
     runs = read_csv(out / "runs.csv")
     assert [r.h2 for r in runs] == [0.12, 0.2] and all(r.medium == "gravel1" for r in runs)
     assert all(r.hydraulic_gradient > 0 and r.u_outflow > r.u_middle > 0 for r in runs)
@@ -242,8 +255,10 @@ def test_fitted_a_recovers_the_input_a():
     i, u = [r.hydraulic_gradient for r in runs], [r.u_middle for r in runs]
     a = fit_forchheimer_a(i, u, b=medium.b)
     a_free, b_free = fit_forchheimer(i, u)
-    print(f"fitted a = {a:.1f} s/m with b = {medium.b:.0f} (input a {medium.a:.1f}, {a / medium.a - 1:+.1%}); free fit a = {a_free:.1f}, "
-          f"b = {b_free:.0f}; " + ", ".join(f"i {r.hydraulic_gradient:.3f} u {r.u_middle:.4f}" for r in runs))
+    print(
+        f"fitted a = {a:.1f} s/m with b = {medium.b:.0f} (input a {medium.a:.1f}, {a / medium.a - 1:+.1%}); free fit a = {a_free:.1f}, "
+        f"b = {b_free:.0f}; " + ", ".join(f"i {r.hydraulic_gradient:.3f} u {r.u_middle:.4f}" for r in runs)
+    )
     assert all(r.converged for r in runs)
     # the issue's 15 %: a fitted with b held at its input (the paper's Table 4 compares a, b being
     # its per-medium fitting parameter). The middle velocity runs 11 % below to 11 % above the
@@ -271,8 +286,10 @@ def test_3d_slab_matches_2d():
     # error at t = 0.7–0.9 s), and the block's flow does not depend on where the outfall ends
     runs = {dim: run_seepage("gravel1", 0.24, spacing=0.02, dim=dim, max_time=40.0, apron=0.08, outflow=-0.02) for dim in (2, 3)}
     u2, u3 = runs[2].u_middle, runs[3].u_middle
-    print(f"l0 0.02: u_middle 2-D {u2:.4f}, 3-D slab {u3:.4f} ({u3 / u2 - 1:+.1%}); q {runs[2].discharge:.3e}, {runs[3].discharge:.3e}; "
-          f"steady {runs[2].steady_time}, {runs[3].steady_time} s; 3-D wall {runs[3].wall_time:.0f} s, {runs[3].particles} particles")
+    print(
+        f"l0 0.02: u_middle 2-D {u2:.4f}, 3-D slab {u3:.4f} ({u3 / u2 - 1:+.1%}); q {runs[2].discharge:.3e}, {runs[3].discharge:.3e}; "
+        f"steady {runs[2].steady_time}, {runs[3].steady_time} s; 3-D wall {runs[3].wall_time:.0f} s, {runs[3].particles} particles"
+    )
     assert runs[3].converged
     # the slab's side walls carry no friction for filtration flow at ν/n, so the flow is 2-D;
     # the issue's 10 % is what the coarse 3-D lattice (8 particles across) is held to

@@ -6,10 +6,9 @@ tested in the Rust crate (`cargo test -p mpsflow-core solver`, `deflation`); its
 by `python -m mpsflow.bench solver`, not here.
 """
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 
 SPACING = 0.005
 

@@ -1,10 +1,9 @@
 """Hard cases stay numerically stable (issue 6): invariants checked during the run, bounds stated
 with their reasons. Long versions: ``python -m pytest -m slow tests/test_stability.py``."""
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 
 G = 9.81
 
@@ -107,12 +106,22 @@ def _wall_pressure_ensemble(options: dict, realisations: int = 8):
     return histories[0][0][:n], np.mean([P[:n] for _, P in histories], axis=0)
 
 
-@pytest.mark.parametrize("model", [
-    pytest.param("laplacian", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: with eqs. (5) + (12) the wall's run-up pressure is ~22 % under the experiment "
-        "(8 realisations: −21 %, 16: −24 %); the constraint pressure reads it within 3 %"))),
-    "constraint",
-])
+@pytest.mark.parametrize(
+    "model",
+    [
+        pytest.param(
+            "laplacian",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "known: with eqs. (5) + (12) the wall's run-up pressure is ~22 % under the experiment "
+                    "(8 realisations: −21 %, 16: −24 %); the constraint pressure reads it within 3 %"
+                ),
+            ),
+        ),
+        "constraint",
+    ],
+)
 def test_wall_pressure_history_against_buchner(model):
     T, P = _wall_pressure_ensemble({"pressure_model": model})
     data = _buchner()
@@ -131,8 +140,10 @@ def test_wall_pressure_history_against_buchner(model):
 
     t_exp = np.linspace(2.0, 7.0, 2001)
     rise, rise_exp = second_rise(T, P, plateau), second_rise(t_exp, np.interp(t_exp, data[:, 0], data[:, 1]), plateau_exp)
-    print(f"{model}: wall pressure (mean of 8 runs): arrival T {arrival:.2f} (exp {arrival_exp:.2f}), second rise T "
-          f"{rise:.2f} (exp {rise_exp:.2f}), plateau P {plateau:.3f} (exp {plateau_exp:.3f}, {plateau / plateau_exp - 1:+.3f})")
+    print(
+        f"{model}: wall pressure (mean of 8 runs): arrival T {arrival:.2f} (exp {arrival_exp:.2f}), second rise T "
+        f"{rise:.2f} (exp {rise_exp:.2f}), plateau P {plateau:.3f} (exp {plateau_exp:.3f}, {plateau / plateau_exp - 1:+.3f})"
+    )
     # shape and timing (the issue's check): the surge reaches the probe within 0.3 of the
     # experiment's T (0.05 s; the probe is two wall particles, H = 15 l0, and the first water to
     # arrive is a layer one or two particles thick; every single run measured +0.20 … +0.24), the
@@ -156,10 +167,14 @@ SAND = mf.Medium.from_grain(d50=0.5e-3, porosity=0.4, law="ergun")  # stiff: fin
         (mf.Medium.from_grain(d50=0.016, porosity=0.49, law="van_gent"), "harmonic"),  # crushed rock, the issue's case
         (SAND, "harmonic"),
         pytest.param(
-            SAND, "local",
-            marks=pytest.mark.xfail(strict=True, reason="known: with eq. (12)'s local source the 99th-percentile pressure reaches "
-                                    "2.16 ρgH against the sand block, above the bound and above the 1.74 ρgH of a rigid block "
-                                    "of the same shape (l0 = 0.02 m); the default divergence form gives 1.80"),
+            SAND,
+            "local",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="known: with eq. (12)'s local source the 99th-percentile pressure reaches "
+                "2.16 ρgH against the sand block, above the bound and above the 1.74 ρgH of a rigid block "
+                "of the same shape (l0 = 0.02 m); the default divergence form gives 1.80",
+            ),
         ),
         (mf.Medium.from_grain(d50=0.05, porosity=0.6, law="van_gent"), "harmonic"),  # very open
     ],
@@ -181,8 +196,10 @@ def test_porous_dam_break_across_a_porosity_jump_has_no_spikes(medium, porous_pr
         peak_speed = max(peak_speed, np.linalg.norm(sim.velocities[f], axis=1).max())
         peak_p = max(peak_p, np.percentile(sim.pressure[f], 99))
     x = sim.positions[sim.fluid]
-    print(f"{medium.name}: peak speed {peak_speed:.2f} m/s (2√(gH) = {2 * np.sqrt(G * H):.2f}), 99th-percentile p {peak_p / (1000 * G * H):.2f} ρgH; "
-          f"water past the block {np.mean(x[:, 0] > 3 * L):.2f}")
+    print(
+        f"{medium.name}: peak speed {peak_speed:.2f} m/s (2√(gH) = {2 * np.sqrt(G * H):.2f}), 99th-percentile p {peak_p / (1000 * G * H):.2f} ρgH; "
+        f"water past the block {np.mean(x[:, 0] > 3 * L):.2f}"
+    )
     assert sim.fluid.sum() == n_fluid
     # no velocity spike: nothing outruns Ritter's dam-break front 2√(gH); no pressure spike: the
     # 99th percentile of the water's pressure stays below 2 ρ g H (a surge hitting a wall is ~1–1.5)
@@ -196,8 +213,13 @@ def test_porous_dam_break_across_a_porosity_jump_has_no_spikes(medium, porous_pr
 def test_stability_study_tabulates_schemes_and_records_failures(tmp_path):
     from mpsflow.studies.stability import SCHEMES, stability_study
 
-    rows = stability_study(quick=True, out=str(tmp_path), progress=False,
-                           schemes={k: SCHEMES[k] for k in ("paper", "standard (default)")}, cases=["wall impact"])
+    rows = stability_study(
+        quick=True,
+        out=str(tmp_path),
+        progress=False,
+        schemes={k: SCHEMES[k] for k in ("paper", "standard (default)")},
+        cases=["wall impact"],
+    )
     paper, standard = rows
     # the paper's formulation is selectable and fails its health check here: recorded, not raised
     assert paper["scheme"] == "paper" and paper["error"].startswith("unstable at t =")
@@ -343,17 +365,36 @@ def test_tank_at_rest_stays_quiet_with_the_constraint_pressure_on_the_hexagonal_
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("options", [
-    pytest.param({}, id="laplacian", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); its bottom "
-        "pressure (+0.7 %) and kinetic-energy slope (−3.8e-5) met the other targets in the last recording: "
-        "see docs/stability/tank_instability.md"))),
-    pytest.param(QUIET, id="constraint_smooth_hexagonal"),
-    pytest.param({"pressure_model": "constraint"}, id="constraint", marks=pytest.mark.xfail(strict=True, reason=(
-        "known: on the square lattice the constraint pressure settles to 0.0047 √(gH) RMS after 10 s, not to "
-        "1e-3 (the lattice collapses into a denser one); its bottom pressure and kinetic-energy slope vary "
-        "from run to run: see docs/validation.md"))),
-])
+@pytest.mark.parametrize(
+    "options",
+    [
+        pytest.param(
+            {},
+            id="laplacian",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "known: at l0 = 0.01 m the tank churns at 0.047 √(gH) RMS after 10 s (target 1e-3); its bottom "
+                    "pressure (+0.7 %) and kinetic-energy slope (−3.8e-5) met the other targets in the last recording: "
+                    "see docs/stability/tank_instability.md"
+                ),
+            ),
+        ),
+        pytest.param(QUIET, id="constraint_smooth_hexagonal"),
+        pytest.param(
+            {"pressure_model": "constraint"},
+            id="constraint",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason=(
+                    "known: on the square lattice the constraint pressure settles to 0.0047 √(gH) RMS after 10 s, not to "
+                    "1e-3 (the lattice collapses into a denser one); its bottom pressure and kinetic-energy slope vary "
+                    "from run to run: see docs/validation.md"
+                ),
+            ),
+        ),
+    ],
+)
 def test_tank_at_rest_for_10_s_meets_the_quiet_targets(options):
     from mpsflow.studies.stability import tank_at_rest
 

@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-
 from mpsflow.studies import accuracy as study
 
 

@@ -4,10 +4,9 @@ import os
 import pathlib
 import uuid
 
+import mpsflow as mf
 import numpy as np
 import pytest
-
-import mpsflow as mf
 from mpsflow.sweep import Table, case_key, describe, summary
 
 TANKS = [{"case": "hydrostatic_tank", "spacing": 0.04, "depth": d, "width": 0.24, "dt": 2e-3, "until": 0.04} for d in (0.08, 0.12, 0.16)]

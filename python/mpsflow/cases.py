@@ -41,8 +41,9 @@ def _courant_dt(spacing: float, speed: float, courant: float = 0.2) -> float:
     return courant * spacing / speed
 
 
-def hydrostatic_tank(spacing: float = 0.01, depth: float = 0.2, width: float = 0.4, dt: float = 1e-3, packing: str = "square",
-                     **options: Any) -> Simulation:
+def hydrostatic_tank(
+    spacing: float = 0.01, depth: float = 0.2, width: float = 0.4, dt: float = 1e-3, packing: str = "square", **options: Any
+) -> Simulation:
     """Water ``depth`` deep at rest in an open tank ``width`` wide (2-D). Exact: p = ρ g (H − z).
     ``packing``: the scene's lattice (:class:`~mpsflow.Scene`)."""
     _check(dict(spacing=spacing, depth=depth, width=width, dt=dt))
@@ -138,7 +139,9 @@ def poiseuille(
     return sim
 
 
-def poiseuille_velocity(y: "np.ndarray", t: float, width: float = 1e-3, body_force: float = 1e-4, viscosity: float = 1e-6, terms: int = 200) -> "np.ndarray":
+def poiseuille_velocity(
+    y: "np.ndarray", t: float, width: float = 1e-3, body_force: float = 1e-4, viscosity: float = 1e-6, terms: int = 200
+) -> "np.ndarray":
     """Series solution of start-up plane Poiseuille flow (Morris et al. 1997, eqs. 21–22)."""
     import numpy as np
 
@@ -163,7 +166,11 @@ def porous_channel(
     both axes (2-D), filled with ``medium`` and driven by a body force g i along x (a hydraulic
     gradient i). Gravity is off (its effect is the body force). Exact steady filtration velocity
     ``medium.filtration_velocity(i)``; start-up du/dt = (n g/C_r)(i − a u − b u|u|)."""
-    _check(dict(spacing=spacing, dt=dt, resistance_gravity=options.get("resistance_gravity", G)), dict(hydraulic_gradient=hydraulic_gradient), dict(cells=cells))
+    _check(
+        dict(spacing=spacing, dt=dt, resistance_gravity=options.get("resistance_gravity", G)),
+        dict(hydraulic_gradient=hydraulic_gradient),
+        dict(cells=cells),
+    )
     L = cells * spacing
     scene = Scene(spacing=spacing, dim=2, free_surface=False)
     scene.set_periodic(0, 0.0, L)
@@ -205,8 +212,9 @@ def brinkman_channel(
     return sim
 
 
-def porous_dam_break(medium: Medium | None = None, spacing: float = 0.01, dt: float | None = None, packing: str = "square",
-                     **options: Any) -> Simulation:
+def porous_dam_break(
+    medium: Medium | None = None, spacing: float = 0.01, dt: float | None = None, packing: str = "square", **options: Any
+) -> Simulation:
     """A dam break (Koshizuka & Oka geometry, 2-D) whose surge runs into a porous block: the
     column L × 2L at the left wall, a block of ``medium`` (default gravel 1 of the paper) from x = 2L
     to 3L and up to z = L on the floor of the 4L-wide, 4L-high tank. ``packing``: the scene's lattice."""

@@ -36,7 +36,18 @@ from .files import atomic_path
 FORMAT = "mpsflow-checkpoint"
 VERSION = 1
 #: Engine state entries that are arrays (the others are numbers, kept in ``meta``).
-ARRAYS = ("positions", "velocities", "pressure", "kinds", "medium", "neighbor_positions", "number_density", "on_surface", "porosity", "solve_counts")
+ARRAYS = (
+    "positions",
+    "velocities",
+    "pressure",
+    "kinds",
+    "medium",
+    "neighbor_positions",
+    "number_density",
+    "on_surface",
+    "porosity",
+    "solve_counts",
+)
 
 
 # --- JSON encoding of scenes, options and info ------------------------------------------------
@@ -138,7 +149,9 @@ def read_members(path: str) -> dict[str, np.ndarray]:
         with np.load(io.BytesIO(raw), allow_pickle=False) as z:
             members = {name: z[name] for name in z.files}
     except Exception as e:  # any failure to parse is a damaged or foreign file
-        raise CheckpointError(path, f"not a readable checkpoint: the file is truncated, corrupted or of another kind ({type(e).__name__}: {e})") from e
+        raise CheckpointError(
+            path, f"not a readable checkpoint: the file is truncated, corrupted or of another kind ({type(e).__name__}: {e})"
+        ) from e
     if "meta" not in members or "sha256" not in members:
         raise CheckpointError(path, "not an mpsflow checkpoint (an .npz without its 'meta' and 'sha256' entries)")
     try:

@@ -150,9 +150,19 @@ def _legacy_vtk(points: np.ndarray, point_data: Mapping[str, np.ndarray], title:
     def numbers(a: np.ndarray) -> list[str]:
         return [" ".join(map(repr, row)) for row in a.tolist()] if a.ndim == 2 else [repr(v) for v in a.tolist()]
 
-    lines = ["# vtk DataFile Version 3.0", " ".join(title.split())[:255] or "mpsflow", "ASCII", "DATASET UNSTRUCTURED_GRID",
-             f"POINTS {n} double", *numbers(points), f"CELLS {n} {2 * n}", *(f"1 {k}" for k in range(n)),
-             f"CELL_TYPES {n}", *(["1"] * n), f"POINT_DATA {n}"]
+    lines = [
+        "# vtk DataFile Version 3.0",
+        " ".join(title.split())[:255] or "mpsflow",
+        "ASCII",
+        "DATASET UNSTRUCTURED_GRID",
+        f"POINTS {n} double",
+        *numbers(points),
+        f"CELLS {n} {2 * n}",
+        *(f"1 {k}" for k in range(n)),
+        f"CELL_TYPES {n}",
+        *(["1"] * n),
+        f"POINT_DATA {n}",
+    ]
     for name, values in point_data.items():
         a = np.asarray(values, dtype=float)
         if a.ndim == 2:

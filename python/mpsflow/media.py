@@ -165,7 +165,9 @@ class Medium:
         if self.d50 is not None:
             checked["d50"] = _positive("d50", self.d50, "None or a grain diameter in metres")
         if not math.isfinite(checked["gamma"] * (1.0 - n) / n):
-            raise _not_allowed("porosity", self.porosity, f"must give a finite inertia coefficient C_r = 1 + gamma (1 - n)/n (gamma = {checked['gamma']})")
+            raise _not_allowed(
+                "porosity", self.porosity, f"must give a finite inertia coefficient C_r = 1 + gamma (1 - n)/n (gamma = {checked['gamma']})"
+            )
         for key, value in checked.items():
             object.__setattr__(self, key, value)
 
@@ -436,7 +438,11 @@ class Medium:
         except (ZeroDivisionError, OverflowError):
             a = b = math.inf
         if not (math.isfinite(a) and math.isfinite(b)):
-            raise _not_allowed("d50, porosity", (d50, porosity), f"must give finite Forchheimer coefficients with law {law!r} (grain or porosity far too small)")
+            raise _not_allowed(
+                "d50, porosity",
+                (d50, porosity),
+                f"must give finite Forchheimer coefficients with law {law!r} (grain or porosity far too small)",
+            )
 
         label = name if name is not None else f"{law} (d50 = {d:g} m, n = {n:g})"
         return cls(porosity=n, a=a, b=b, gamma=gamma, name=label, d50=d)

@@ -77,7 +77,9 @@ def plot_particles(
     x = np.asarray(sim.positions, dtype=float)
     kind = np.asarray(sim.kind)
     fluid = kind == FLUID
-    values = np.asarray(sim.pressure, dtype=float) if color == "pressure" else np.linalg.norm(np.asarray(sim.velocities, dtype=float), axis=1)
+    values = (
+        np.asarray(sim.pressure, dtype=float) if color == "pressure" else np.linalg.norm(np.asarray(sim.velocities, dtype=float), axis=1)
+    )
     span = np.ptp(x[:, 0]) if len(x) else 1.0
     height = np.ptp(x[:, -1]) if len(x) else 1.0
     aspect = height / span if span > 0 else 1.0

@@ -69,9 +69,25 @@ if TYPE_CHECKING:  # pragma: no cover
     from .simulation import Simulation
 
 __all__ = [
-    "Probe", "Discharge", "MeanVelocity", "Depth", "SurfaceProfile", "HydraulicGradient",
-    "VelocityProfile", "FreeSurface", "SurgeFront", "Speed", "Pressure", "Particles",
-    "KINDS", "REQUIRED", "make", "Steady", "steady", "seepage_probes", "free_surface",
+    "Probe",
+    "Discharge",
+    "MeanVelocity",
+    "Depth",
+    "SurfaceProfile",
+    "HydraulicGradient",
+    "VelocityProfile",
+    "FreeSurface",
+    "SurgeFront",
+    "Speed",
+    "Pressure",
+    "Particles",
+    "KINDS",
+    "REQUIRED",
+    "make",
+    "Steady",
+    "steady",
+    "seepage_probes",
+    "free_surface",
 ]
 
 
@@ -209,8 +225,15 @@ class Discharge(Probe):
     columns = ("q",)
     parameters = {"x": ("float", REQUIRED), "axis": ("int", 0), "band": ("float", None), "direction": ("int", 1), "across": ("float", None)}
 
-    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, direction: int = 1,
-                 across: Optional[float] = None, name: Optional[str] = None) -> None:
+    def __init__(
+        self,
+        x: float,
+        axis: int = 0,
+        band: Optional[float] = None,
+        direction: int = 1,
+        across: Optional[float] = None,
+        name: Optional[str] = None,
+    ) -> None:
         super().__init__()
         self.x, self.axis, self.band = float(x), _check_axis(axis), band
         self.direction, self.across = _check_direction(direction), across
@@ -218,7 +241,7 @@ class Discharge(Probe):
 
     def __call__(self, sim: "Simulation") -> float:
         _, vel, band = _section(sim, self.x, self.axis, self.band)
-        q = self.direction * vel[:, self.axis].sum() * sim.spacing ** sim.dim / band
+        q = self.direction * vel[:, self.axis].sum() * sim.spacing**sim.dim / band
         if sim.dim == 3:
             across = sim.info.get("width") if self.across is None and hasattr(sim, "info") else self.across
             if not across:
@@ -235,8 +258,7 @@ class MeanVelocity(Probe):
     columns = ("u",)
     parameters = {"x": ("float", REQUIRED), "axis": ("int", 0), "band": ("float", None), "direction": ("int", 1)}
 
-    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, direction: int = 1,
-                 name: Optional[str] = None) -> None:
+    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, direction: int = 1, name: Optional[str] = None) -> None:
         super().__init__()
         self.x, self.axis, self.band, self.direction = float(x), _check_axis(axis), band, _check_direction(direction)
         self.name = name or f"mean_velocity@{x:g}"
@@ -254,8 +276,7 @@ class Depth(Probe):
     columns = ("h",)
     parameters = {"x": ("float", REQUIRED), "axis": ("int", 0), "band": ("float", None), "floor": ("float", 0.0)}
 
-    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, floor: float = 0.0,
-                 name: Optional[str] = None) -> None:
+    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, floor: float = 0.0, name: Optional[str] = None) -> None:
         super().__init__()
         self.x, self.axis, self.band, self.floor = float(x), _check_axis(axis), band, float(floor)
         self.name = name or f"depth@{x:g}"
@@ -274,8 +295,14 @@ class SurfaceProfile(Probe):
     profile = True
     parameters = {"xs": ("floats", REQUIRED), "axis": ("int", 0), "band": ("float", None), "floor": ("float", 0.0)}
 
-    def __init__(self, xs: "Sequence[float] | np.ndarray", axis: int = 0, band: Optional[float] = None, floor: float = 0.0,
-                 name: str = "surface_profile") -> None:
+    def __init__(
+        self,
+        xs: "Sequence[float] | np.ndarray",
+        axis: int = 0,
+        band: Optional[float] = None,
+        floor: float = 0.0,
+        name: str = "surface_profile",
+    ) -> None:
         super().__init__()
         self.xs = np.asarray(xs, dtype=float)
         if self.xs.ndim != 1 or len(self.xs) == 0 or not np.isfinite(self.xs).all():
@@ -302,8 +329,13 @@ class HydraulicGradient(Probe):
     kind = "hydraulic_gradient"
     columns = ("i",)
     parameters = {
-        "length": ("float", REQUIRED), "downstream": ("float", REQUIRED), "upstream": ("float", None),
-        "upstream_x": ("float", None), "axis": ("int", 0), "band": ("float", None), "floor": ("float", 0.0),
+        "length": ("float", REQUIRED),
+        "downstream": ("float", REQUIRED),
+        "upstream": ("float", None),
+        "upstream_x": ("float", None),
+        "axis": ("int", 0),
+        "band": ("float", None),
+        "floor": ("float", 0.0),
     }
 
     def __init__(self, upstream: "float | Depth", downstream: Depth, length: float, name: str = "hydraulic_gradient") -> None:
@@ -323,7 +355,9 @@ class HydraulicGradient(Probe):
         sections' ``axis``, ``band``, ``floor``."""
         p: dict[str, Any] = dict(params)
         if ("upstream" in p) == ("upstream_x" in p):
-            raise invalid("upstream", p.get("upstream", p.get("upstream_x")), "either upstream (a depth in m) or upstream_x (a section's x)")
+            raise invalid(
+                "upstream", p.get("upstream", p.get("upstream_x")), "either upstream (a depth in m) or upstream_x (a section's x)"
+            )
         section: dict[str, Any] = {k: p.pop(k) for k in ("axis", "band", "floor") if k in p}
         downstream = Depth(p.pop("downstream"), **section)
         upstream = Depth(p.pop("upstream_x"), **section) if "upstream_x" in p else float(p.pop("upstream"))
@@ -417,8 +451,9 @@ class VelocityProfile(_Binned):
     columns = ("z", "u")
     parameters = {"x": ("float", REQUIRED), "axis": ("int", 0), "band": ("float", None), "bin": ("float", None)}
 
-    def __init__(self, x: float, axis: int = 0, band: Optional[float] = None, bin: Optional[float] = None,
-                 name: Optional[str] = None) -> None:
+    def __init__(
+        self, x: float, axis: int = 0, band: Optional[float] = None, bin: Optional[float] = None, name: Optional[str] = None
+    ) -> None:
         super().__init__()
         self.x, self.axis, self.band, self.bin = float(x), int(axis), band, bin
         self.name = name or f"velocity_profile@{x:g}"
@@ -522,8 +557,19 @@ class Particles(Probe):
 
 KINDS: dict[str, type[Probe]] = {
     cls.kind: cls
-    for cls in (Discharge, MeanVelocity, Depth, SurfaceProfile, HydraulicGradient, VelocityProfile, FreeSurface,
-                SurgeFront, Speed, Pressure, Particles)
+    for cls in (
+        Discharge,
+        MeanVelocity,
+        Depth,
+        SurfaceProfile,
+        HydraulicGradient,
+        VelocityProfile,
+        FreeSurface,
+        SurgeFront,
+        Speed,
+        Pressure,
+        Particles,
+    )
 }
 """The probe classes by their scene-file name (:attr:`Probe.kind`)."""
 
@@ -556,8 +602,16 @@ class Steady:
     says which, ``time`` when, and :meth:`result` gives each quantity's mean over the window.
     """
 
-    def __init__(self, *quantities: Probe, rtol: float = 0.02, window: float = 3.0, max_time: float = 60.0,
-                 every: float = 0.1, atol: float = 0.0, min_time: float = 0.0) -> None:
+    def __init__(
+        self,
+        *quantities: Probe,
+        rtol: float = 0.02,
+        window: float = 3.0,
+        max_time: float = 60.0,
+        every: float = 0.1,
+        atol: float = 0.0,
+        min_time: float = 0.0,
+    ) -> None:
         if not quantities or not all(isinstance(q, Probe) for q in quantities):
             raise invalid("quantities", quantities, "one or more mpsflow.probes probes to watch")
         for name, v, lo in (("rtol", rtol, 0.0), ("window", window, 0.0), ("max_time", max_time, 0.0), ("every", every, 0.0)):
@@ -608,8 +662,15 @@ class Steady:
         return f"steady({', '.join(q.name for q in self.quantities)}; rtol {self.rtol}, window {self.window} s: {state})"
 
 
-def steady(*quantities: Probe, rtol: float = 0.02, window: float = 3.0, max_time: float = 60.0, every: float = 0.1,
-           atol: float = 0.0, min_time: float = 0.0) -> Steady:
+def steady(
+    *quantities: Probe,
+    rtol: float = 0.02,
+    window: float = 3.0,
+    max_time: float = 60.0,
+    every: float = 0.1,
+    atol: float = 0.0,
+    min_time: float = 0.0,
+) -> Steady:
     """Stopping rule for ``sim.run(until=...)``: run until the watched probes change by less than
     ``rtol`` over ``window`` seconds, or until ``max_time`` [s] (see :class:`Steady`)."""
     return Steady(*quantities, rtol=rtol, window=window, max_time=max_time, every=every, atol=atol, min_time=min_time)

@@ -140,7 +140,12 @@ class Scene:
                 raise invalid(name, getattr(self, name), "a list")
         shapes = []
         for item in self.shapes:
-            if not (isinstance(item, (tuple, list)) and len(item) == 2 and isinstance(item[0], str) and item[0] in ("water", "solid", "tank", "open_tank", "inflow")):
+            if not (
+                isinstance(item, (tuple, list))
+                and len(item) == 2
+                and isinstance(item[0], str)
+                and item[0] in ("water", "solid", "tank", "open_tank", "inflow")
+            ):
                 raise invalid("shapes", item, "(what, Box) pairs with what 'water', 'solid', 'tank' or 'open_tank'")
             shapes.append((item[0], self._check(item[1])))
         self.shapes = shapes
@@ -292,8 +297,13 @@ class Scene:
             region = Box((lo_x, floor), (hi_x, level))
         self.shapes.append(("inflow", region))
         self.inflow = {
-            "kind": "buffer", "x": float(x), "level": float(level), "floor": float(floor), "side": side,
-            "length": float(length), "speed": None if speed is None else float(speed),
+            "kind": "buffer",
+            "x": float(x),
+            "level": float(level),
+            "floor": float(floor),
+            "side": side,
+            "length": float(length),
+            "speed": None if speed is None else float(speed),
             "across": None if across is None else [float(v) for v in across],
         }
         return self
@@ -341,7 +351,11 @@ class Scene:
 
         zones = []
         for shape, medium in self.zones:
-            region = {"kind": "box", **box(shape)} if isinstance(shape, Box) else {"kind": "polygon", "vertices": [list(v) for v in shape.vertices]}
+            region = (
+                {"kind": "box", **box(shape)}
+                if isinstance(shape, Box)
+                else {"kind": "polygon", "vertices": [list(v) for v in shape.vertices]}
+            )
             zones.append({"shape": region, "medium": {k: float(getattr(medium, k)) for k in ("porosity", "a", "b", "gamma")}})
         inflow: Optional[dict[str, Any]] = None
         f = self.inflow
@@ -349,7 +363,15 @@ class Scene:
             inflow = {"kind": "reservoir", "lo": list(f["lo"]), "hi": list(f["hi"]), "level": f["level"]}
         elif f is not None:
             sign = 1.0 if f["side"] == "right" else -1.0
-            inflow = {"kind": "buffer", "axis": 0, "face": f["x"], "side": sign, "length": f["length"], "level": f["level"], "speed": f["speed"]}
+            inflow = {
+                "kind": "buffer",
+                "axis": 0,
+                "face": f["x"],
+                "side": sign,
+                "length": f["length"],
+                "level": f["level"],
+                "speed": f["speed"],
+            }
         outflow = None if self.outflow is None else {k: self.outflow[k] for k in ("axis", "position", "side")}
         return {
             "spacing": self.spacing,

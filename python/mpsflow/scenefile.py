@@ -95,7 +95,7 @@ import math
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Optional, Sequence, Union
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Sequence, Union
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -110,9 +110,25 @@ from .probes import REQUIRED, Probe, make
 from .scene import Box, Polygon, Scene
 from .simulation import option_schema as _option_schema
 
+if TYPE_CHECKING:
+    from .simulation import Simulation
+
 __all__ = [
-    "Case", "OutputSettings", "RunResult", "load", "loads", "dump", "dumps", "from_dict", "dumps_data", "shipped",
-    "MEDIA", "OPTIONS", "OPTION_GROUPS", "INFLOW_KINDS", "FORMAT",
+    "Case",
+    "OutputSettings",
+    "RunResult",
+    "load",
+    "loads",
+    "dump",
+    "dumps",
+    "from_dict",
+    "dumps_data",
+    "shipped",
+    "MEDIA",
+    "OPTIONS",
+    "OPTION_GROUPS",
+    "INFLOW_KINDS",
+    "FORMAT",
 ]
 
 FORMAT = 1
@@ -135,7 +151,8 @@ int, bool, ``"vector"`` (one component per axis) or a tuple of the allowed strin
 engine's schema (:func:`mpsflow.simulation.option_schema`)."""
 
 OPTION_GROUPS: dict[str, tuple[str, ...]] = {
-    group: tuple(o["name"] for o in _option_schema() if o["group"] == group) for group in dict.fromkeys(o["group"] for o in _option_schema())
+    group: tuple(o["name"] for o in _option_schema() if o["group"] == group)
+    for group in dict.fromkeys(o["group"] for o in _option_schema())
 }
 """The options of each group: ``[numerics]`` may also hold them in a table per group
 (``[numerics.solver]`` with ``cg_tolerance = 1e-7``), read as if written flat."""
@@ -143,8 +160,13 @@ OPTION_GROUPS: dict[str, tuple[str, ...]] = {
 INFLOW_KINDS: dict[str, dict[str, Any]] = {
     "reservoir": {"lo": "vector", "hi": "vector", "level": "float"},
     "buffer": {
-        "x": "float", "level": "float", "floor": "float", "side": ("right", "left"), "length": "float",
-        "speed": ("float", None), "across": ("floats", None),
+        "x": "float",
+        "level": "float",
+        "floor": "float",
+        "side": ("right", "left"),
+        "length": "float",
+        "speed": ("float", None),
+        "across": ("floats", None),
     },
 }
 """Inflow kinds a scene file may hold in ``[scene.inflow]``: kind → key → type (``"float"``,
@@ -300,7 +322,7 @@ def _scene(value: Any, path: str = "scene") -> Scene:
     free_surface = _bool(t.get("free_surface", True), f"{path}.free_surface")
     packing = t.get("packing", "square")
     if packing not in ("square", "hexagonal"):
-        raise invalid(f"{path}.packing", packing, "\"square\" or \"hexagonal\" (2-D)")
+        raise invalid(f"{path}.packing", packing, '"square" or "hexagonal" (2-D)')
     scene = _wrap(path, lambda: Scene(spacing=spacing, dim=dim, wall_layers=wall_layers, free_surface=free_surface, packing=packing))
     for k, p in enumerate(_array(t.get("periodic", []), f"{path}.periodic")):
         q = f"{path}.periodic[{k}]"
@@ -343,17 +365,22 @@ def _scene(value: Any, path: str = "scene") -> Scene:
     buffers = [k for k, (what, _) in enumerate(scene.shapes) if what == "inflow"]
     buffer = scene.inflow is not None and scene.inflow.get("kind") == "buffer"
     if buffers and not buffer:
-        raise invalid(f"{path}.shapes[{buffers[0]}].kind", "inflow", "a shape of a buffer inflow: [scene.inflow] with kind = \"buffer\"")
+        raise invalid(f"{path}.shapes[{buffers[0]}].kind", "inflow", 'a shape of a buffer inflow: [scene.inflow] with kind = "buffer"')
     if buffer and len(buffers) != 1:
-        raise invalid(f"{path}.shapes", f"{len(buffers)} inflow shapes", "one shape of kind \"inflow\" (the buffer's particles, Scene.add_inflow)")
+        raise invalid(
+            f"{path}.shapes", f"{len(buffers)} inflow shapes", 'one shape of kind "inflow" (the buffer\'s particles, Scene.add_inflow)'
+        )
     if buffer:  # the checks of Scene.add_inflow, and its shape is the buffer's region
         assert scene.inflow is not None
         made = Scene(spacing=spacing, dim=dim, wall_layers=wall_layers)
         _wrap(f"{path}.inflow", lambda: made.add_inflow(**{k: v for k, v in scene.inflow.items() if k != "kind"}))
         region, given = made.shapes[0][1], scene.shapes[buffers[0]][1]
         if not all(abs(a - b) <= 1e-9 for a, b in zip(region.lo + region.hi, given.lo + given.hi)):
-            raise invalid(f"{path}.shapes[{buffers[0]}]", {"lo": list(given.lo), "hi": list(given.hi)},
-                          f"the buffer's region lo = {list(region.lo)}, hi = {list(region.hi)} (from [{path}.inflow])")
+            raise invalid(
+                f"{path}.shapes[{buffers[0]}]",
+                {"lo": list(given.lo), "hi": list(given.hi)},
+                f"the buffer's region lo = {list(region.lo)}, hi = {list(region.hi)} (from [{path}.inflow])",
+            )
     if "outflow" in t:
         ot = _table(t["outflow"], f"{path}.outflow", ("x", "side"), ("x",))
         x = _number(ot["x"], f"{path}.outflow.x")
@@ -573,7 +600,9 @@ class Case:
         folder = Path(out if out is not None else (self.output.folder or f"{self.name}-output"))
         every = self.every if self.every is not None else end / 100
         sim = self.simulation()
-        recorder = Recorder(folder, self.probes, vtk_every=self.output.vtk_every or None, csv=self.output.csv, fluid_only=self.output.fluid_only)
+        recorder = Recorder(
+            folder, self.probes, vtk_every=self.output.vtk_every or None, csv=self.output.csv, fluid_only=self.output.fluid_only
+        )
         recorder(sim)
         try:
             try:
@@ -628,7 +657,12 @@ def _medium_data(m: Medium) -> Any:
 
 
 def _scene_data(scene: Scene) -> dict[str, Any]:
-    d: dict[str, Any] = {"spacing": scene.spacing, "dim": scene.dim, "wall_layers": scene.wall_layers, "free_surface": bool(scene.free_surface)}
+    d: dict[str, Any] = {
+        "spacing": scene.spacing,
+        "dim": scene.dim,
+        "wall_layers": scene.wall_layers,
+        "free_surface": bool(scene.free_surface),
+    }
     if scene.packing != "square":
         d["packing"] = scene.packing
     if scene.domain is not None:
@@ -678,7 +712,10 @@ def from_dict(data: Mapping[str, Any], name: str = "case") -> Case:
     mirrors = None
     if "mirrors" in head:
         mt = _table(head["mirrors"], "case.mirrors", ("function", "arguments"), ("function",))
-        mirrors = {"function": _str(mt["function"], "case.mirrors.function"), "arguments": _plain(mt.get("arguments", {}), "case.mirrors.arguments")}
+        mirrors = {
+            "function": _str(mt["function"], "case.mirrors.function"),
+            "arguments": _plain(mt.get("arguments", {}), "case.mirrors.arguments"),
+        }
     scene = _scene(t["scene"])
     dt, options = _options(t["numerics"], "numerics", scene.dim)
     rt = _table(t.get("run", {}), "run", ("until", "every"))

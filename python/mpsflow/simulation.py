@@ -110,6 +110,9 @@ class Simulation:
         ``neighbor_skin`` [spacings], ``threads`` (0: all cores), ``parallel_threshold``
     """
 
+    #: The geometry and settings of a ready-made case (set by :mod:`mpsflow.cases`; absent otherwise).
+    info: dict[str, Any]
+
     def __init__(self, scene: Scene, dt: float, **options: Any) -> None:
         if not isinstance(scene, Scene):
             raise invalid("scene", type(scene).__name__, "an mpsflow.Scene")
@@ -132,8 +135,11 @@ class Simulation:
             )
         porous_only = sorted(k for k in options if k in _option_names(group="porous"))
         if porous_only and not scene.zones:
-            raise invalid(porous_only[0], options[porous_only[0]],
-                          "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs")
+            raise invalid(
+                porous_only[0],
+                options[porous_only[0]],
+                "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs",
+            )
         self.scene = scene
         # what a checkpoint needs to make this simulation again (the scene as it is now)
         self._init_args = (copy.deepcopy(scene), float(dt), dict(options))

@@ -36,8 +36,8 @@ cached too; rows of other exceptions (a bug, a lost worker) are not, so they run
 from __future__ import annotations
 
 import hashlib
-import json
 import inspect
+import json
 import math
 import multiprocessing
 import os
@@ -134,8 +134,11 @@ def case_functions() -> list[str]:
     from . import cases as _cases
 
     return [
-        n for n, f in vars(_cases).items()
-        if inspect.isfunction(f) and f.__module__ == _cases.__name__ and not n.startswith("_")
+        n
+        for n, f in vars(_cases).items()
+        if inspect.isfunction(f)
+        and f.__module__ == _cases.__name__
+        and not n.startswith("_")
         and inspect.signature(f).return_annotation in ("Simulation", "'Simulation'")
     ]
 
@@ -147,7 +150,9 @@ def case_key(description: Mapping[str, Any], function: Optional[Callable] = None
 
     blob = json.dumps(
         {"case": description, "function": _function_name(function), "version": __version__},
-        sort_keys=True, separators=(",", ":"), allow_nan=True,
+        sort_keys=True,
+        separators=(",", ":"),
+        allow_nan=True,
     )
     return hashlib.sha256(blob.encode("utf-8")).hexdigest()
 
@@ -281,7 +286,12 @@ def sweep(
         if folder is not None and outcome["cacheable"]:
             from .files import atomic_write
 
-            atomic_write(folder / f"{keys[k]}.json", json.dumps({"key": keys[k], "case": descriptions[k], "function": _function_name(function), "row": row}, allow_nan=True, indent=1))
+            atomic_write(
+                folder / f"{keys[k]}.json",
+                json.dumps(
+                    {"key": keys[k], "case": descriptions[k], "function": _function_name(function), "row": row}, allow_nan=True, indent=1
+                ),
+            )
         rows[k] = {**row, "cached": False}
 
     bar = None
@@ -319,7 +329,8 @@ def sweep(
 
 def _on_dask(scheduler: Any, todo: list[int], descriptions: list, function: Optional[Callable], finish: Callable, bar: Any) -> None:
     try:
-        from dask.distributed import Client, as_completed as dask_completed
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError("a sweep on a Dask cluster needs dask.distributed: pip install 'mpsflow[cluster]'") from e
     own = not isinstance(scheduler, Client)

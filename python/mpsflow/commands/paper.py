@@ -29,11 +29,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..studies.paper import DEFAULT_H2, MEDIA
 
     parser.add_argument("--medium", choices=list(MEDIA), action="append", help="medium to run (repeatable; default: all three)")
-    parser.add_argument("--h2", type=float, nargs="+", default=list(DEFAULT_H2), help=f"inflow depths [m] (default {' '.join(map(str, DEFAULT_H2))})")
+    parser.add_argument(
+        "--h2", type=float, nargs="+", default=list(DEFAULT_H2), help=f"inflow depths [m] (default {' '.join(map(str, DEFAULT_H2))})"
+    )
     parser.add_argument("--spacing", type=float, default=0.01, help="particle spacing l0 [m] (default 0.01, the paper's)")
     parser.add_argument("--dim", type=int, choices=(2, 3), default=2, help="2 (default) or 3 (the 0.15 m slab)")
     parser.add_argument("--max-time", type=float, default=40.0, help="longest simulated time per run [s] (default 40)")
-    parser.add_argument("--rtol", type=float, default=0.03, help="steady when the watched quantities change by less than this over the window (default 0.03)")
+    parser.add_argument(
+        "--rtol",
+        type=float,
+        default=0.03,
+        help="steady when the watched quantities change by less than this over the window (default 0.03)",
+    )
     parser.add_argument("--window", type=float, default=4.0, help="steady-state window [s] (default 4)")
     parser.add_argument("--out", default="mpsflow-paper", help="output folder (default mpsflow-paper)")
     parser.add_argument("--fresh", action="store_true", help="ignore the runs already in the folder's runs.csv")
@@ -53,11 +60,15 @@ def main(args: argparse.Namespace) -> None:
         runs = paper.read_csv(csv_path)
 
     def done(medium: str, h2: float) -> bool:
-        return any(r.medium == medium and abs(r.h2 - h2) < 1e-12 and abs(r.spacing - args.spacing) < 1e-12 and r.dim == args.dim for r in runs)
+        return any(
+            r.medium == medium and abs(r.h2 - h2) < 1e-12 and abs(r.spacing - args.spacing) < 1e-12 and r.dim == args.dim for r in runs
+        )
 
     todo = [(m, h2) for m in media for h2 in args.h2 if not done(m, h2)]
-    print(f"mpsflow {mf.__version__}: the paper's seepage study, {len(media)} media × {len(args.h2)} depths h2, "
-          f"l0 = {args.spacing} m, {args.dim}-D; {len(todo)} runs to do ({len(media) * len(args.h2) - len(todo)} already in {csv_path})")
+    print(
+        f"mpsflow {mf.__version__}: the paper's seepage study, {len(media)} media × {len(args.h2)} depths h2, "
+        f"l0 = {args.spacing} m, {args.dim}-D; {len(todo)} runs to do ({len(media) * len(args.h2) - len(todo)} already in {csv_path})"
+    )
     sweep = None
     if not args.quiet:
         from tqdm.auto import tqdm
@@ -68,15 +79,26 @@ def main(args: argparse.Namespace) -> None:
         for medium, h2 in todo:
             if sweep is not None:
                 sweep.set_postfix(medium=medium, h2=h2)
-            run = paper.run_seepage(medium, h2, spacing=args.spacing, dim=args.dim, rtol=args.rtol, window=args.window,
-                                    max_time=args.max_time, progress=not args.quiet)
+            run = paper.run_seepage(
+                medium,
+                h2,
+                spacing=args.spacing,
+                dim=args.dim,
+                rtol=args.rtol,
+                window=args.window,
+                max_time=args.max_time,
+                progress=not args.quiet,
+            )
             runs.append(run)
             paper.write_csv(runs, csv_path)  # after every run: an interrupted sweep keeps what it did
             if sweep is not None:
                 sweep.update(1)
             state = f"steady at {run.steady_time:.1f} s" if run.converged else f"NOT steady by {run.simulated_time:.0f} s"
-            print(f"{medium} h2 = {h2:.2f} m: h1 = {run.h1:.3f} m, i = {run.hydraulic_gradient:.3f}, u_middle = {run.u_middle:.4f}, "
-                  f"u_outflow = {run.u_outflow:.4f} m/s, q = {run.discharge:.2e} m²/s ({state}, {run.wall_time:.0f} s wall)", flush=True)
+            print(
+                f"{medium} h2 = {h2:.2f} m: h1 = {run.h1:.3f} m, i = {run.hydraulic_gradient:.3f}, u_middle = {run.u_middle:.4f}, "
+                f"u_outflow = {run.u_outflow:.4f} m/s, q = {run.discharge:.2e} m²/s ({state}, {run.wall_time:.0f} s wall)",
+                flush=True,
+            )
     finally:
         if sweep is not None:
             sweep.close()

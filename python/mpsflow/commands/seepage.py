@@ -30,23 +30,34 @@ def main(args: argparse.Namespace) -> None:
     medium = getattr(mf.media, args.medium.upper())
     sim = mf.cases.paper_seepage(medium=medium, h2=args.h2, spacing=args.spacing)
     L = sim.info["L"]
-    print(f"mpsflow {mf.__version__}: seepage through {medium.name} (n = {medium.porosity}, a = 1/k_s = {medium.a:.1f} s/m, "
-          f"b = {medium.b:.0f} s²/m²), block {L} × {sim.info['height']} m, h2 = {args.h2} m")
+    print(
+        f"mpsflow {mf.__version__}: seepage through {medium.name} (n = {medium.porosity}, a = 1/k_s = {medium.a:.1f} s/m, "
+        f"b = {medium.b:.0f} s²/m²), block {L} × {sim.info['height']} m, h2 = {args.h2} m"
+    )
     print(f"{len(sim.positions)} particles, l0 = {sim.spacing} m, dt = {sim.dt:g} s; effects: {', '.join(sim.effects)}")
     history: list[tuple[float, dict[str, float]]] = []
     start = time.perf_counter()
-    sim.run(until=args.until, progress=not args.no_progress, every=0.25, callback=lambda s: history.append((s.time, mf.cases.seepage_results(s))))
+    sim.run(
+        until=args.until,
+        progress=not args.no_progress,
+        every=0.25,
+        callback=lambda s: history.append((s.time, mf.cases.seepage_results(s))),
+    )
     wall = time.perf_counter() - start
     added, removed = sim.open_boundary_counts
     print(f"\nsimulated {sim.time:.1f} s in {wall:.0f} s ({sim.steps} steps); water added {added}, removed {removed} particles")
     print(f"{'t [s]':>6} {'h1 [m]':>8} {'i':>7} {'u_middle':>10} {'u_outflow':>10} {'u_D = k_s i':>12}")
     for t, r in history[:: max(1, len(history) // 8)] + [history[-1]]:
-        print(f"{t:6.1f} {r['h1']:8.3f} {r['hydraulic_gradient']:7.3f} {r['u_middle']:10.4f} {r['u_outflow_end']:10.4f} {r['u_darcy']:12.4f}")
+        print(
+            f"{t:6.1f} {r['h1']:8.3f} {r['hydraulic_gradient']:7.3f} {r['u_middle']:10.4f} {r['u_outflow_end']:10.4f} {r['u_darcy']:12.4f}"
+        )
     last = [r for t, r in history if t >= 0.75 * sim.time]
     mean = {k: float(np.mean([r[k] for r in last])) for k in last[0]}
-    print(f"\nlast quarter of the run: h1 = {mean['h1']:.3f} m, i = {mean['hydraulic_gradient']:.3f}, "
-          f"u_middle = {mean['u_middle']:.4f} m/s, u_outflow_end = {mean['u_outflow_end']:.4f} m/s "
-          f"(Darcy {mean['u_darcy']:.4f}, Forchheimer {mean['u_forchheimer']:.4f} m/s)")
+    print(
+        f"\nlast quarter of the run: h1 = {mean['h1']:.3f} m, i = {mean['hydraulic_gradient']:.3f}, "
+        f"u_middle = {mean['u_middle']:.4f} m/s, u_outflow_end = {mean['u_outflow_end']:.4f} m/s "
+        f"(Darcy {mean['u_darcy']:.4f}, Forchheimer {mean['u_forchheimer']:.4f} m/s)"
+    )
 
     import matplotlib
 
@@ -65,9 +76,9 @@ def main(args: argparse.Namespace) -> None:
     ax.set(xlabel="x [m]", ylabel="z [m]", title=f"t = {sim.time:.1f} s")
     ax.legend(loc="upper left")
     fig.colorbar(sc, ax=ax, label="speed [m/s]")
-    t = [h[0] for h in history]
+    times = [h[0] for h in history]
     for key, label in (("u_middle", "u middle"), ("u_outflow_end", "u outflow end"), ("u_darcy", "k_s i (Darcy)")):
-        ax2.plot(t, [h[1][key] for h in history], label=label)
+        ax2.plot(times, [h[1][key] for h in history], label=label)
     ax2.set(xlabel="t [s]", ylabel="filtration velocity [m/s]")
     ax2.legend()
     fig.tight_layout()

@@ -25,8 +25,11 @@ HELP = "accuracy against cost (error vs wall time along single knobs), or stabil
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("what", choices=["accuracy", "stability"],
-                        help="which study (accuracy: error against wall time; stability: the hard cases under each scheme)")
+    parser.add_argument(
+        "what",
+        choices=["accuracy", "stability"],
+        help="which study (accuracy: error against wall time; stability: the hard cases under each scheme)",
+    )
     parser.add_argument("--quick", action="store_true", help="fewer, coarser settings (a few minutes)")
     parser.add_argument("--out", default="mpsflow-study", metavar="DIR", help="output folder (default mpsflow-study)")
     parser.add_argument("--timeout", type=float, default=None, help="longest wall time of one run [s] (default: none)")
@@ -48,8 +51,10 @@ def main(args: argparse.Namespace) -> int:
     rows = accuracy.accuracy_study(quick=args.quick, out=args.out, progress=not args.quiet, timeout=args.timeout)
     wall = time.perf_counter() - start
     failed = [r for r in rows if r["status"] != "ok"]
-    print(f"{len(rows)} rows in {wall:.0f} s ({len(failed)} not ok); written to {args.out}/: "
-          "study.csv, study.md, convergence.md, accuracy_cost.png")
+    print(
+        f"{len(rows)} rows in {wall:.0f} s ({len(failed)} not ok); written to {args.out}/: "
+        "study.csv, study.md, convergence.md, accuracy_cost.png"
+    )
     with open(f"{args.out}/convergence.md", encoding="utf-8") as f:
         print(f.read())
     return 0

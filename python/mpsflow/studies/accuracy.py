@@ -43,8 +43,9 @@ import time
 from typing import Any, Iterable, Optional, Sequence
 
 from ..constants import G
+from ..files import atomic_path, atomic_write, read_rows
+from ..files import write_csv as _write_table
 from ..simulation import option_schema
-from ..files import atomic_path, atomic_write, read_rows, write_csv as _write_table
 from . import read_data
 
 RHO = 1000.0
@@ -116,7 +117,9 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
             runs.append({"case": case, "knob": knob, "value": v, "settings": settings})
 
     # Poiseuille: width L = 1 mm; Δt shrinks as l0² below L/20 (viscous limit)
-    pois_dt = lambda l0: {"dt": 5e-4 * min(1.0, (l0 / 5e-5) ** 2)}
+    def pois_dt(l0: float) -> dict[str, float]:
+        return {"dt": 5e-4 * min(1.0, (l0 / 5e-5) ** 2)}
+
     add("poiseuille", "spacing", (1e-4, 5e-5, 2.5e-5) if quick else (1e-4, 5e-5, 2.5e-5, 1.25e-5), pois_dt)
     add("poiseuille", "laplacian_radius", (2.1, 3.1))
     add("poiseuille", "dt", (1e-3, 5e-4, 2.5e-4) if quick else (1e-3, 5e-4, 2.5e-4, 1.25e-4))
@@ -234,10 +237,17 @@ def _tank(s: dict[str, Any]) -> dict[str, Any]:
     keep = zc < H - 0.02
     err = np.abs(mean - exact)[keep] / exact[keep]
     speed = np.linalg.norm(sim.velocities[sim.fluid], axis=1)
-    return {"error": 100 * float(err.max()), "others": {"bulk (lower half) %": 100 * float(err[: len(err) // 2].max()),
+    return {
+        "error": 100 * float(err.max()),
+        "others": {
+            "bulk (lower half) %": 100 * float(err[: len(err) // 2].max()),
             "max |Δp| / ρgH, all layers %": 100 * float(np.abs(mean - exact).max() / (RHO * G * H)),
-            "RMS speed m/s": float(np.sqrt((speed**2).mean()))},
-            "particles": len(sim.positions), "steps": sim.steps, "cg_per_step": _cg(sim)}
+            "RMS speed m/s": float(np.sqrt((speed**2).mean())),
+        },
+        "particles": len(sim.positions),
+        "steps": sim.steps,
+        "cg_per_step": _cg(sim),
+    }
 
 
 def _dam(s: dict[str, Any]) -> dict[str, Any]:
@@ -259,8 +269,13 @@ def _dam(s: dict[str, Any]) -> dict[str, Any]:
         Z.append(sim.surge_front() / L)
     keep = data["T"] <= 2.3
     diff = np.interp(data["T"][keep], T, Z) - data["Z"][keep]
-    return {"error": float(np.sqrt(np.mean(diff**2))), "others": {"mean lead": float(np.mean(diff)), "dt s": dt},
-            "particles": len(sim.positions), "steps": sim.steps, "cg_per_step": _cg(sim)}
+    return {
+        "error": float(np.sqrt(np.mean(diff**2))),
+        "others": {"mean lead": float(np.mean(diff)), "dt s": dt},
+        "particles": len(sim.positions),
+        "steps": sim.steps,
+        "cg_per_step": _cg(sim),
+    }
 
 
 def dupuit_forchheimer_discharge(medium, h2: float, L: float) -> float:
@@ -284,11 +299,19 @@ def _seepage(s: dict[str, Any], quick_steady: bool = False) -> dict[str, Any]:
     medium = paper.MEDIA["gravel1"]
     L = round(0.27 / s["spacing"]) * s["spacing"]
     q_df = dupuit_forchheimer_discharge(medium, round(h2 / s["spacing"]) * s["spacing"], L)
-    return {"error": 100 * abs(run.discharge / q_df - 1),
-            "others": {"u_middle vs 1-D Forchheimer %": 100 * abs(run.u_middle / run.u_forchheimer - 1),
-                       "q m2/s": run.discharge, "u_middle m/s": run.u_middle, "i": run.hydraulic_gradient,
-                       "steady": run.converged},
-            "particles": run.particles, "steps": run.steps, "cg_per_step": run.cg_per_step}
+    return {
+        "error": 100 * abs(run.discharge / q_df - 1),
+        "others": {
+            "u_middle vs 1-D Forchheimer %": 100 * abs(run.u_middle / run.u_forchheimer - 1),
+            "q m2/s": run.discharge,
+            "u_middle m/s": run.u_middle,
+            "i": run.hydraulic_gradient,
+            "steady": run.converged,
+        },
+        "particles": run.particles,
+        "steps": run.steps,
+        "cg_per_step": run.cg_per_step,
+    }
 
 
 _MEASURES = {"poiseuille": _poiseuille, "porous_channel": _porous, "hydrostatic_tank": _tank, "dam_break": _dam, "seepage": _seepage}
@@ -312,16 +335,27 @@ def run_isolated(case: str, settings: dict[str, Any], timeout: Optional[float] =
     return json.loads(lines[-1])
 
 
-_LABELS = {"spacing": "l0 = {:g} m", "dt": "Δt = {:g} s", "courant": "C = {:g}", "cg_tolerance": "tol = {:g}",
-           "laplacian_radius": "r_e = {:g} l0", "dim": "{}-D"}
+_LABELS = {
+    "spacing": "l0 = {:g} m",
+    "dt": "Δt = {:g} s",
+    "courant": "C = {:g}",
+    "cg_tolerance": "tol = {:g}",
+    "laplacian_radius": "r_e = {:g} l0",
+    "dim": "{}-D",
+}
 
 
 def _label(knob: str, value: Any) -> str:
     return _LABELS[knob].format(value) if knob in _LABELS else str(value)
 
 
-def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: bool = True,
-                   runs: Optional[Sequence[dict[str, Any]]] = None, timeout: Optional[float] = None) -> list[dict]:
+def accuracy_study(
+    quick: bool = False,
+    out: Optional[str] = None,
+    progress: bool = True,
+    runs: Optional[Sequence[dict[str, Any]]] = None,
+    timeout: Optional[float] = None,
+) -> list[dict]:
     """Runs the study (``runs``: a ladder as :func:`ladder` gives, default ``ladder(quick)``),
     each setting in its own process, and returns the table: one dict per run. With ``out`` it
     writes ``study.csv``, ``study.md``, ``convergence.md`` and ``accuracy_cost.png`` there.
@@ -365,11 +399,21 @@ def accuracy_study(quick: bool = False, out: Optional[str] = None, progress: boo
 def _row(run: dict[str, Any], m: dict[str, Any]) -> dict[str, Any]:
     """A table row from a ladder entry and its measurement."""
     return {
-        "case": run["case"], "knob": run["knob"], "value": run["value"], "label": _label(run["knob"], run["value"]),
-        "default": run["settings"] == DEFAULTS[run["case"]], "metric": METRICS[run["case"]], "error": m.get("error", math.nan),
-        "wall_s": m.get("wall_s", math.nan), "particles": m.get("particles", 0), "steps": m.get("steps", 0),
-        "cg_per_step": m.get("cg_per_step", math.nan), "peak_mib": m.get("peak_mib", math.nan),
-        "status": m.get("status", "?"), "others": dict(m.get("others", {})), "settings": run["settings"],
+        "case": run["case"],
+        "knob": run["knob"],
+        "value": run["value"],
+        "label": _label(run["knob"], run["value"]),
+        "default": run["settings"] == DEFAULTS[run["case"]],
+        "metric": METRICS[run["case"]],
+        "error": m.get("error", math.nan),
+        "wall_s": m.get("wall_s", math.nan),
+        "particles": m.get("particles", 0),
+        "steps": m.get("steps", 0),
+        "cg_per_step": m.get("cg_per_step", math.nan),
+        "peak_mib": m.get("peak_mib", math.nan),
+        "status": m.get("status", "?"),
+        "others": dict(m.get("others", {})),
+        "settings": run["settings"],
     }
 
 
@@ -419,7 +463,9 @@ def _against_finest(rows: list[dict]) -> None:
             same = [t for t in seep if t["settings"]["spacing"] == r["settings"]["spacing"]]
             if same:
                 r["others"]["q vs 2-D at the same l0 %"] = 100 * (r["others"]["q m2/s"] / same[0]["others"]["q m2/s"] - 1)
-                r["others"]["u_middle vs 2-D at the same l0 %"] = 100 * (r["others"]["u_middle m/s"] / same[0]["others"]["u_middle m/s"] - 1)
+                r["others"]["u_middle vs 2-D at the same l0 %"] = 100 * (
+                    r["others"]["u_middle m/s"] / same[0]["others"]["u_middle m/s"] - 1
+                )
         if r["case"] == "seepage" and r["status"] == "ok":
             r["others"][f"q vs finest (l0 = {finest['settings']['spacing']:g}) %"] = 100 * abs(r["others"]["q m2/s"] / q0 - 1)
             r["others"][f"u_middle vs finest (l0 = {finest['settings']['spacing']:g}) %"] = 100 * abs(r["others"]["u_middle m/s"] / u0 - 1)
@@ -441,8 +487,16 @@ def observed_order(knob: Sequence[float], error: Sequence[float]) -> float:
     return float(np.polyfit(lx, ly, 1)[0])
 
 
-CONVERGENCE = [("poiseuille", "spacing"), ("poiseuille", "dt"), ("porous_channel", "spacing"), ("porous_channel", "dt"),
-               ("hydrostatic_tank", "spacing"), ("dam_break", "spacing"), ("dam_break", "courant"), ("seepage", "spacing")]
+CONVERGENCE = [
+    ("poiseuille", "spacing"),
+    ("poiseuille", "dt"),
+    ("porous_channel", "spacing"),
+    ("porous_channel", "dt"),
+    ("hydrostatic_tank", "spacing"),
+    ("dam_break", "spacing"),
+    ("dam_break", "courant"),
+    ("seepage", "spacing"),
+]
 """The ladders whose observed order the study states."""
 
 
@@ -453,15 +507,38 @@ def convergence(rows: Sequence[dict]) -> list[dict]:
         pts = sorted((float(r["value"]), r["error"]) for r in rows if r["case"] == case and r["knob"] == knob and r["status"] == "ok")
         if len(pts) < 2:
             continue
-        out.append({"case": case, "knob": knob, "values": [p[0] for p in pts], "errors": [p[1] for p in pts],
-                    "order": observed_order([p[0] for p in pts], [p[1] for p in pts]),
-                    "finest_pair": observed_order([p[0] for p in pts[:2]], [p[1] for p in pts[:2]])})
+        out.append(
+            {
+                "case": case,
+                "knob": knob,
+                "values": [p[0] for p in pts],
+                "errors": [p[1] for p in pts],
+                "order": observed_order([p[0] for p in pts], [p[1] for p in pts]),
+                "finest_pair": observed_order([p[0] for p in pts[:2]], [p[1] for p in pts[:2]]),
+            }
+        )
     return out
 
 
 # --- outputs ----------------------------------------------------------------------------------
 
-COLUMNS = ["case", "knob", "value", "label", "default", "error", "wall_s", "particles", "steps", "cg_per_step", "peak_mib", "status", "others", "metric", "settings"]
+COLUMNS = [
+    "case",
+    "knob",
+    "value",
+    "label",
+    "default",
+    "error",
+    "wall_s",
+    "particles",
+    "steps",
+    "cg_per_step",
+    "peak_mib",
+    "status",
+    "others",
+    "metric",
+    "settings",
+]
 
 
 def _fmt(v: Any, digits: int = 3) -> str:
@@ -477,7 +554,9 @@ def _fmt(v: Any, digits: int = 3) -> str:
 def write_csv(rows: Sequence[dict], path: str) -> str:
     """Writes the table as ``study.csv`` (the columns of :data:`COLUMNS`; ``others`` and
     ``settings`` as JSON), atomically; :func:`read_csv` reads it back. Returns the path."""
-    _write_table(path, COLUMNS, ([json.dumps(r[c], sort_keys=True) if c in ("others", "settings") else r[c] for c in COLUMNS] for r in rows))
+    _write_table(
+        path, COLUMNS, ([json.dumps(r[c], sort_keys=True) if c in ("others", "settings") else r[c] for c in COLUMNS] for r in rows)
+    )
     return path
 
 
@@ -487,14 +566,19 @@ def markdown(rows: Sequence[dict]) -> str:
         mine = [r for r in rows if r["case"] == case]
         if not mine:
             continue
-        lines += [f"**{CASES[case]}** — error: {METRICS[case]}", "",
-                  "| knob | setting | default | error | wall [s] | particles | steps | CG it/step | peak MiB | other errors | status |",
-                  "|---|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"**{CASES[case]}** — error: {METRICS[case]}",
+            "",
+            "| knob | setting | default | error | wall [s] | particles | steps | CG it/step | peak MiB | other errors | status |",
+            "|---|---|---|---|---|---|---|---|---|---|---|",
+        ]
         for r in mine:
             others = "; ".join(f"{k} {_fmt(v)}" for k, v in r["others"].items() if k not in ("q m2/s", "u_middle m/s", "dt s"))
             others = others.replace("|", "\\|")
-            lines.append(f"| {r['knob']} | {r['label']} | {_fmt(r['default'])} | {_fmt(r['error'])} | {_fmt(r['wall_s'])} | "
-                         f"{r['particles']} | {r['steps']} | {_fmt(r['cg_per_step'])} | {_fmt(r['peak_mib'])} | {others} | {r['status']} |")
+            lines.append(
+                f"| {r['knob']} | {r['label']} | {_fmt(r['default'])} | {_fmt(r['error'])} | {_fmt(r['wall_s'])} | "
+                f"{r['particles']} | {r['steps']} | {_fmt(r['cg_per_step'])} | {_fmt(r['peak_mib'])} | {others} | {r['status']} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
@@ -504,10 +588,15 @@ def _order(p: float) -> str:
 
 
 def convergence_markdown(conv: Sequence[dict]) -> str:
-    lines = ["| case | knob | values | errors | observed order (least squares) | order between the two finest |", "|---|---|---|---|---|---|"]
+    lines = [
+        "| case | knob | values | errors | observed order (least squares) | order between the two finest |",
+        "|---|---|---|---|---|---|",
+    ]
     for c in conv:
-        lines.append(f"| {CASES[c['case']]} | {KNOB_LABELS[c['knob']]} | {', '.join(f'{v:g}' for v in c['values'])} | "
-                     f"{', '.join(_fmt(e) for e in c['errors'])} | {_order(c['order'])} | {_order(c['finest_pair'])} |")
+        lines.append(
+            f"| {CASES[c['case']]} | {KNOB_LABELS[c['knob']]} | {', '.join(f'{v:g}' for v in c['values'])} | "
+            f"{', '.join(_fmt(e) for e in c['errors'])} | {_order(c['order'])} | {_order(c['finest_pair'])} |"
+        )
     return "\n".join(lines)
 
 
@@ -541,11 +630,20 @@ def plot(rows: Sequence[dict], path: str) -> str:
                 continue
             if knob in ("spacing", "dt", "courant", "cg_tolerance"):
                 pts = sorted(pts, key=lambda r: -float(r["value"]))
-            line, = ax.plot([r["wall_s"] for r in pts], [r["error"] for r in pts], marker=markers[knob], ms=5, lw=1.2, label=KNOB_LABELS[knob])
+            (line,) = ax.plot(
+                [r["wall_s"] for r in pts], [r["error"] for r in pts], marker=markers[knob], ms=5, lw=1.2, label=KNOB_LABELS[knob]
+            )
             for r in pts:
                 if r["default"]:
                     continue  # the star marks it
-                ax.annotate(r["label"].split("= ")[-1], (r["wall_s"], r["error"]), fontsize=6, xytext=(3, 3), textcoords="offset points", color=line.get_color())
+                ax.annotate(
+                    r["label"].split("= ")[-1],
+                    (r["wall_s"], r["error"]),
+                    fontsize=6,
+                    xytext=(3, 3),
+                    textcoords="offset points",
+                    color=line.get_color(),
+                )
         front = pareto([(r["wall_s"], r["error"]) for r in mine])
         if front:
             ax.step([p[0] for p in front], [p[1] for p in front], where="post", color="0.4", ls="--", lw=1, label="Pareto front")
@@ -564,7 +662,7 @@ def plot(rows: Sequence[dict], path: str) -> str:
         ax.title.set_fontsize(9)
         ax.grid(True, which="both", lw=0.3, alpha=0.5)
         ax.legend(fontsize=6, loc="best")
-    for ax in list(axes.flat)[len(cases):]:
+    for ax in list(axes.flat)[len(cases) :]:
         ax.axis("off")
     fig.tight_layout()
     with atomic_path(path) as tmp:
@@ -578,15 +676,21 @@ def write_outputs(rows: Sequence[dict], out: str, wall: float = math.nan, quick:
     (each atomically)."""
     os.makedirs(out, exist_ok=True)
     paths = {"csv": write_csv(rows, os.path.join(out, "study.csv"))}
-    head = (f"Accuracy against cost ({'quick' if quick else 'full'} study, `mpsflow study accuracy{' --quick' if quick else ''}`): "
-            f"{len({_key(r['case'], r['settings']) for r in rows})} runs, each in its own process on one thread; "
-            f"study wall time {wall:.0f} s. Wall time: the run's own (case set-up, stepping, measurement), not the process start. "
-            "The engine has no unpreconditioned CG.\n\n")
+    head = (
+        f"Accuracy against cost ({'quick' if quick else 'full'} study, `mpsflow study accuracy{' --quick' if quick else ''}`): "
+        f"{len({_key(r['case'], r['settings']) for r in rows})} runs, each in its own process on one thread; "
+        f"study wall time {wall:.0f} s. Wall time: the run's own (case set-up, stepping, measurement), not the process start. "
+        "The engine has no unpreconditioned CG.\n\n"
+    )
     paths["md"] = os.path.join(out, "study.md")
     atomic_write(paths["md"], head + markdown(rows) + "\n")
     paths["convergence"] = os.path.join(out, "convergence.md")
-    atomic_write(paths["convergence"], "Observed order p of error ≈ C knob^p (least-squares slope of log error against log knob; errors as in study.md).\n\n"
-                 + convergence_markdown(convergence(rows)) + "\n")
+    atomic_write(
+        paths["convergence"],
+        "Observed order p of error ≈ C knob^p (least-squares slope of log error against log knob; errors as in study.md).\n\n"
+        + convergence_markdown(convergence(rows))
+        + "\n",
+    )
     paths["plot"] = plot(rows, os.path.join(out, "accuracy_cost.png"))
     return paths
 

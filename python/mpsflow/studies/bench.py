@@ -44,7 +44,9 @@ def run_case(dim: int, spacing: float, threads: int, steps: int, options: dict |
 
     import mpsflow as mf
 
-    sim = mf.cases.dam_break(spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, threads=threads, cg_tolerance=1e-8, **(options or {}))
+    sim = mf.cases.dam_break(
+        spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, threads=threads, cg_tolerance=1e-8, **(options or {})
+    )
     sim.step(2)  # warm-up: first allocations
     before = sim.phase_times
     start = time.perf_counter()
@@ -81,7 +83,10 @@ def engine(quick: bool, steps: int, out: str, options: str = "{}", repeats: int 
             # run, on the core a second thread of ours needs): one BLAS thread
             env = dict(os.environ, RAYON_NUM_THREADS=str(threads), OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
             # the shared machine's noise moves one run by up to ±30 %: the run of median speed
-            runs = [json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout.strip().splitlines()[-1]) for _ in range(repeats)]
+            runs = [
+                json.loads(subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout.strip().splitlines()[-1])
+                for _ in range(repeats)
+            ]
             row = sorted(runs, key=lambda r: r["steps_per_s"])[len(runs) // 2]
             row["runs"] = len(runs)
             rows.append(row)
@@ -98,7 +103,9 @@ def engine(quick: bool, steps: int, out: str, options: str = "{}", repeats: int 
 
 
 def markdown(rows: list[dict]) -> str:
-    head = "| case | l0 [m] | threads | particles (fluid) | steps/s | particle-steps/s | " + " | ".join(PHASES) + " | CG it/step | peak MiB |"
+    head = (
+        "| case | l0 [m] | threads | particles (fluid) | steps/s | particle-steps/s | " + " | ".join(PHASES) + " | CG it/step | peak MiB |"
+    )
     sep = "|" + "---|" * (9 + len(PHASES) - 1)
     lines = [head, sep]
     for r in rows:
@@ -117,8 +124,10 @@ def markdown(rows: list[dict]) -> str:
         mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
         slope = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
         lines.append("")
-        lines.append(f"Cost per step grows as N^{slope:.2f} (2-D, 1 thread, least-squares fit over the rows above; each row is one process at"
-                     " its own minute of the shared machine: `python -m mpsflow.bench scaling` fits all sizes stepped round-robin in one process).")
+        lines.append(
+            f"Cost per step grows as N^{slope:.2f} (2-D, 1 thread, least-squares fit over the rows above; each row is one process at"
+            " its own minute of the shared machine: `python -m mpsflow.bench scaling` fits all sizes stepped round-robin in one process)."
+        )
     return "\n".join(lines)
 
 
@@ -180,7 +189,12 @@ def accuracy(quick: bool, out: str) -> None:
             sim.run(until=1.0)
             z, u = sim.velocity_profile(x=8 * sim.spacing, width=16.5 * sim.spacing)
             err = np.abs(u - mf.cases.poiseuille_velocity(z, sim.time)).max() / sim.info["u_max"]
-            add("Poiseuille steady (Morris 1997)", f"l0 = {spacing:g}, r_e = {radius} l0", f"max error {100 * err:.2f} % of u_max", time.perf_counter() - start)
+            add(
+                "Poiseuille steady (Morris 1997)",
+                f"l0 = {spacing:g}, r_e = {radius} l0",
+                f"max error {100 * err:.2f} % of u_max",
+                time.perf_counter() - start,
+            )
 
     # dam break: spacing, CG tolerance, preconditioner
     for spacing in (0.02, 0.01) if quick else (0.02, 0.01, 0.005):
@@ -248,12 +262,25 @@ def effects(quick: bool, steps: int, out: str) -> list[dict]:
     for name, sim in sims.items():
         per_step = statistics.median(samples[name])
         total = sum(sim.phase_times[k] for k in PHASES)
-        rows.append({"variant": name, "ms_per_step": 1e3 * per_step, "ratio": per_step / plain, "effects": sim.effects,
-                     "effect_share": {k: v / total for k, v in sim.effect_times.items()}})
-    lines = [f"2-D dam break, l0 = {spacing} m, {len(base.positions)} particles; median of {repeats} × {steps} steps, round-robin in one process", "",
-             "| variant | ms/step | ratio to plain | viscosity | porous | collision | shifting | open boundaries |", "|---|---|---|---|---|---|---|---|"]
+        rows.append(
+            {
+                "variant": name,
+                "ms_per_step": 1e3 * per_step,
+                "ratio": per_step / plain,
+                "effects": sim.effects,
+                "effect_share": {k: v / total for k, v in sim.effect_times.items()},
+            }
+        )
+    lines = [
+        f"2-D dam break, l0 = {spacing} m, {len(base.positions)} particles; median of {repeats} × {steps} steps, round-robin in one process",
+        "",
+        "| variant | ms/step | ratio to plain | viscosity | porous | collision | shifting | open boundaries |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        share = " | ".join(f"{100 * r['effect_share'][k]:.1f} %" for k in ("viscosity", "porous_resistance", "collision", "shifting", "open_boundaries"))
+        share = " | ".join(
+            f"{100 * r['effect_share'][k]:.1f} %" for k in ("viscosity", "porous_resistance", "collision", "shifting", "open_boundaries")
+        )
         lines.append(f"| {r['variant']} | {r['ms_per_step']:.2f} | {r['ratio']:.3f} | {share} |")
     table = "\n".join(lines)
     print(table)
@@ -284,8 +311,12 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
     cases = [(2, 0.0025), (2, 0.00125)] if quick else [(2, 0.0025), (2, 0.00177), (2, 0.00125), (2, 0.000625), (3, 0.005)]
     rows = []
     for dim, spacing in cases:
-        sims = {name: mf.cases.dam_break(spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, cg_tolerance=1e-8, **{"threads": 1, **opts})
-                for name, opts in SOLVER_VARIANTS.items()}
+        sims = {
+            name: mf.cases.dam_break(
+                spacing=spacing, dim=dim, depth=0.05 if dim == 3 else None, cg_tolerance=1e-8, **{"threads": 1, **opts}
+            )
+            for name, opts in SOLVER_VARIANTS.items()
+        }
         for sim in sims.values():
             sim.step(2)
         # the same work per round whatever the size: `steps` at 9k particles, fewer above (≥ 10)
@@ -310,18 +341,37 @@ def solver(quick: bool, steps: int, out: str, repeats: int = 9) -> list[dict]:
             # ratios within each round (the same minute of the machine), then their median
             step_ratio = statistics.median(a / b for a, b in zip(wall[name], wall[first]))
             solve_ratio = statistics.median(a / b for a, b in zip(solve[name], solve[first]))
-            row = {"dim": dim, "spacing": spacing, "variant": name, "particles": len(sim.positions), "fluid": int(sim.fluid.sum()),
-                   "ms_per_step": 1e3 * w, "solve_ms_per_step": 1e3 * sv, "step_ratio": step_ratio, "solve_ratio": solve_ratio,
-                   "solve_share": sv / w, "particle_steps_per_s": len(sim.positions) / w, "cg_per_step": statistics.mean(iterations[name])}
+            row = {
+                "dim": dim,
+                "spacing": spacing,
+                "variant": name,
+                "particles": len(sim.positions),
+                "fluid": int(sim.fluid.sum()),
+                "ms_per_step": 1e3 * w,
+                "solve_ms_per_step": 1e3 * sv,
+                "step_ratio": step_ratio,
+                "solve_ratio": solve_ratio,
+                "solve_share": sv / w,
+                "particle_steps_per_s": len(sim.positions) / w,
+                "cg_per_step": statistics.mean(iterations[name]),
+            }
             rows.append(row)
-            print(f"{dim}-D l0={spacing:<8g} {name:<28} {row['ms_per_step']:8.2f} ms/step (x{row['step_ratio']:.3f}), solve {row['solve_ms_per_step']:7.2f} ms "
-                  f"(x{row['solve_ratio']:.3f}), CG {row['cg_per_step']:.1f}/step", flush=True)
-    lines = [f"Dam break, 1 thread unless stated, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case, ratios per round", "",
-             "| case | l0 [m] | particles (fluid) | variant | ms/step | ratio | solve ms/step | ratio | solve share | particle-steps/s | CG it/step |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+            print(
+                f"{dim}-D l0={spacing:<8g} {name:<28} {row['ms_per_step']:8.2f} ms/step (x{row['step_ratio']:.3f}), solve {row['solve_ms_per_step']:7.2f} ms "
+                f"(x{row['solve_ratio']:.3f}), CG {row['cg_per_step']:.1f}/step",
+                flush=True,
+            )
+    lines = [
+        f"Dam break, 1 thread unless stated, CG to 1e-8; median of {repeats} rounds × {steps} steps (at 9k particles; fewer above, at least 10), variants round-robin in one process per case, ratios per round",
+        "",
+        "| case | l0 [m] | particles (fluid) | variant | ms/step | ratio | solve ms/step | ratio | solve share | particle-steps/s | CG it/step |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in rows:
-        lines.append(f"| {r['dim']}-D | {r['spacing']:g} | {r['particles']} ({r['fluid']}) | {r['variant']} | {r['ms_per_step']:.2f} | {r['step_ratio']:.3f} | "
-                     f"{r['solve_ms_per_step']:.2f} | {r['solve_ratio']:.3f} | {100 * r['solve_share']:.0f} % | {r['particle_steps_per_s']:.3e} | {r['cg_per_step']:.1f} |")
+        lines.append(
+            f"| {r['dim']}-D | {r['spacing']:g} | {r['particles']} ({r['fluid']}) | {r['variant']} | {r['ms_per_step']:.2f} | {r['step_ratio']:.3f} | "
+            f"{r['solve_ms_per_step']:.2f} | {r['solve_ratio']:.3f} | {100 * r['solve_share']:.0f} % | {r['particle_steps_per_s']:.3e} | {r['cg_per_step']:.1f} |"
+        )
     table = "\n".join(lines)
     print()
     print(table)
@@ -359,13 +409,20 @@ def scaling(steps: int, out: str, repeats: int = 7, threads: int = 1) -> dict:
         ys = [math.log(times[l0][-1]) for l0 in spacings]
         mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
         slopes.append(sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs))
-    lines = [f"2-D dam break, {threads} thread(s), CG to 1e-8, default preconditioner; {repeats} rounds, all sizes round-robin in one process", "",
-             "| l0 [m] | particles | ms/step (median) | particle-steps/s | CG it/step |", "|---|---|---|---|---|"]
+    lines = [
+        f"2-D dam break, {threads} thread(s), CG to 1e-8, default preconditioner; {repeats} rounds, all sizes round-robin in one process",
+        "",
+        "| l0 [m] | particles | ms/step (median) | particle-steps/s | CG it/step |",
+        "|---|---|---|---|---|",
+    ]
     for l0, sim in sims.items():
         t = statistics.median(times[l0])
         its = sim.phase_times["cg_iterations"] / max(sim.steps, 1)
         lines.append(f"| {l0:g} | {len(sim.positions)} | {1e3 * t:.2f} | {len(sim.positions) / t:.3e} | {its:.1f} |")
-    lines += ["", f"Cost per step grows as N^{statistics.median(slopes):.2f} (median over the rounds of the least-squares exponent; range {min(slopes):.2f}–{max(slopes):.2f})."]
+    lines += [
+        "",
+        f"Cost per step grows as N^{statistics.median(slopes):.2f} (median over the rounds of the least-squares exponent; range {min(slopes):.2f}–{max(slopes):.2f}).",
+    ]
     table = "\n".join(lines)
     print(table)
     atomic_write(out, table + "\n")
@@ -378,12 +435,18 @@ def main(argv: list[str] | None = None) -> None:
         dim, spacing, threads, steps = int(argv[1]), float(argv[2]), int(argv[3]), int(argv[4])
         print(json.dumps(run_case(dim, spacing, threads, steps, json.loads(argv[5]) if len(argv) > 5 else None)))
         return
-    parser = argparse.ArgumentParser(prog="python -m mpsflow.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m mpsflow.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("what", choices=["engine", "solver", "scaling", "accuracy", "effects"])
     parser.add_argument("--quick", action="store_true", help="fewer, coarser cases")
     parser.add_argument("--steps", type=int, default=100, help="steps timed per case (default 100)")
-    parser.add_argument("--options", default="{}", help='engine: further Simulation options as JSON, e.g. \'{"cg_kernel": "faer"}\' (the solver before)')
-    parser.add_argument("--repeats", type=int, default=None, help="solver: rounds per case (default 9); engine: runs per case, the median kept (default 3)")
+    parser.add_argument(
+        "--options", default="{}", help='engine: further Simulation options as JSON, e.g. \'{"cg_kernel": "faer"}\' (the solver before)'
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=None, help="solver: rounds per case (default 9); engine: runs per case, the median kept (default 3)"
+    )
     parser.add_argument("--out", default=None, help="where to write the Markdown table (default bench-WHAT.md)")
     args = parser.parse_args(argv)
     out = args.out or f"bench-{args.what}.md"

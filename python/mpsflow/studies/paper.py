@@ -93,8 +93,16 @@ def run_seepage(
     dt = 1e-3 * spacing / 0.01 if dt is None else dt
     sim = paper_seepage(MEDIA[medium], h2=h2, spacing=spacing, dt=dt, dim=dim, **options)
     probes = seepage_probes(sim)
-    rule = steady(probes["discharge_middle"], probes["u_middle"], probes["u_outflow"], rtol=rtol, window=window,
-                  max_time=max_time, every=0.1, min_time=min_time)
+    rule = steady(
+        probes["discharge_middle"],
+        probes["u_middle"],
+        probes["u_outflow"],
+        rtol=rtol,
+        window=window,
+        max_time=max_time,
+        every=0.1,
+        min_time=min_time,
+    )
     counts: list[tuple[float, int, int]] = []
 
     def count(s) -> None:
@@ -107,13 +115,14 @@ def run_seepage(
     end = sim.time
     since = end - window
     old = min(counts, key=lambda c: abs(c[0] - since))
-    volume = spacing ** dim / (sim.info["width"] if dim == 3 else 1.0)
+    volume = spacing**dim / (sim.info["width"] if dim == 3 else 1.0)
     span = max(end - old[0], 1e-12)
     i = probes["hydraulic_gradient"].mean(since)
     m = MEDIA[medium]
     surface = probes["surface"].values[probes["surface"].times >= since]
     return SeepageRun(
-        medium=medium, h2=h2,
+        medium=medium,
+        h2=h2,
         h1=probes["h1"].mean(since),
         hydraulic_gradient=i,
         u_middle=probes["u_middle"].mean(since),
@@ -123,12 +132,18 @@ def run_seepage(
         discharge_outflow=probes["discharge_outflow"].mean(since),
         inflow_rate=(counts[-1][1] - old[1]) * volume / span,
         outflow_rate=(counts[-1][2] - old[2]) * volume / span,
-        converged=rule.converged, steady_time=rule.time if rule.converged else math.nan,
-        simulated_time=end, wall_time=wall, particles=len(sim.positions), spacing=spacing, dim=dim,
+        converged=rule.converged,
+        steady_time=rule.time if rule.converged else math.nan,
+        simulated_time=end,
+        wall_time=wall,
+        particles=len(sim.positions),
+        spacing=spacing,
+        dim=dim,
         u_forchheimer=float(m.filtration_velocity(i)) if i > 0 else 0.0,
         u_darcy=m.hydraulic_conductivity * i,
         surface=[float(v) for v in np.nanmean(surface, axis=0)] if len(surface) else [],
-        steps=sim.steps, cg_per_step=sim.phase_times["cg_iterations"] / max(sim.steps, 1),
+        steps=sim.steps,
+        cg_per_step=sim.phase_times["cg_iterations"] / max(sim.steps, 1),
     )
 
 
@@ -173,21 +188,47 @@ def table_4(runs: Iterable[SeepageRun]) -> list[dict]:
         m = MEDIA[name]
         a_mid, b_mid = fit_forchheimer(i, [r.u_middle for r in mine])
         a_out, b_out = fit_forchheimer(i, [r.u_outflow for r in mine])
-        rows.append({
-            "medium": name, "input_a": m.a, "input_b": m.b,
-            "a_middle": fit_forchheimer_a(i, [r.u_middle for r in mine], m.b),
-            "a_outflow": fit_forchheimer_a(i, [r.u_outflow for r in mine], m.b),
-            "free_a_middle": a_mid, "free_b_middle": b_mid,
-            "free_a_outflow": a_out, "free_b_outflow": b_out,
-            "paper_a_computation": PAPER_TABLE_4[name][0], "paper_a_experiment": PAPER_TABLE_4[name][1],
-            "runs": len(mine),
-        })
+        rows.append(
+            {
+                "medium": name,
+                "input_a": m.a,
+                "input_b": m.b,
+                "a_middle": fit_forchheimer_a(i, [r.u_middle for r in mine], m.b),
+                "a_outflow": fit_forchheimer_a(i, [r.u_outflow for r in mine], m.b),
+                "free_a_middle": a_mid,
+                "free_b_middle": b_mid,
+                "free_a_outflow": a_out,
+                "free_b_outflow": b_out,
+                "paper_a_computation": PAPER_TABLE_4[name][0],
+                "paper_a_experiment": PAPER_TABLE_4[name][1],
+                "runs": len(mine),
+            }
+        )
     return rows
 
 
-CSV_FIELDS = ("medium", "h2", "h1", "hydraulic_gradient", "u_middle", "u_outflow", "discharge", "discharge_inflow",
-              "discharge_outflow", "inflow_rate", "outflow_rate", "u_forchheimer", "u_darcy", "converged",
-              "steady_time", "simulated_time", "wall_time", "particles", "spacing", "dim")
+CSV_FIELDS = (
+    "medium",
+    "h2",
+    "h1",
+    "hydraulic_gradient",
+    "u_middle",
+    "u_outflow",
+    "discharge",
+    "discharge_inflow",
+    "discharge_outflow",
+    "inflow_rate",
+    "outflow_rate",
+    "u_forchheimer",
+    "u_darcy",
+    "converged",
+    "steady_time",
+    "simulated_time",
+    "wall_time",
+    "particles",
+    "spacing",
+    "dim",
+)
 
 
 def write_csv(runs: Iterable[SeepageRun], path: str) -> str:
@@ -228,8 +269,10 @@ def write_table_4(rows: list[dict], path: str) -> str:
             f"{r['free_a_middle']:.1f}, {r['free_b_middle']:.0f} | {r['runs']} |"
         )
     lines.append("")
-    lines.append("a fitted to i = a u + b u² by least squares with b held at its input value (the paper compares a "
-                 "alone; b is its fitting parameter); the free fit of both is ill-conditioned here (b u² is a few per cent of i).")
+    lines.append(
+        "a fitted to i = a u + b u² by least squares with b held at its input value (the paper compares a "
+        "alone; b is its fitting parameter); the free fit of both is ill-conditioned here (b u² is a few per cent of i)."
+    )
     atomic_write(path, "\n".join(lines) + "\n")
     return path
 

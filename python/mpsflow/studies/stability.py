@@ -37,7 +37,11 @@ SCHEMES: dict[str, dict[str, Any]] = {
     "standard + mixed source": {"source_term": "mixed"},
     "standard + gradient correction": {"gradient_correction": True},
     "standard + constraint pressure": {"pressure_model": "constraint"},
-    "constraint + smooth weight + hexagonal packing": {"pressure_model": "constraint", "constraint_weight": "smooth", "packing": "hexagonal"},
+    "constraint + smooth weight + hexagonal packing": {
+        "pressure_model": "constraint",
+        "constraint_weight": "smooth",
+        "packing": "hexagonal",
+    },
     "standard - collision": {"collision": False},
     "standard - shifting": {"shifting": 0.0},
 }
@@ -153,8 +157,13 @@ PREFIX = {"tank": "tank at rest", "impact": "wall impact", "rock": "porous dam b
 """The case each metric's prefix belongs to."""
 
 
-def stability_study(quick: bool = False, out: Optional[str] = None, progress: bool = True,
-                    schemes: Optional[dict[str, dict]] = None, cases: Optional[list[str]] = None) -> list[dict]:
+def stability_study(
+    quick: bool = False,
+    out: Optional[str] = None,
+    progress: bool = True,
+    schemes: Optional[dict[str, dict]] = None,
+    cases: Optional[list[str]] = None,
+) -> list[dict]:
     """Runs every case under every scheme; returns one row per (scheme, case) with its metrics,
     wall time and, for a run that went unstable, the error. With ``out`` it writes
     ``stability.csv`` and ``stability.md`` there."""
