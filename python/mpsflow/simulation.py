@@ -292,7 +292,7 @@ class Simulation:
             end = rule.max_time
             if every is None:
                 every = rule.every
-        elif _is_real(until) and math.isfinite(until):
+        elif not isinstance(until, Steady) and _is_real(until) and math.isfinite(until):
             end = float(until)
         else:
             raise invalid("until", until, "a finite end time in seconds, or mpsflow.steady(...)")
@@ -337,7 +337,7 @@ class Simulation:
             chunk = max(1, total // 200)
             if every is not None:
                 chunk = max(1, round(min(every / self.dt, 2.0**62)))
-            if math.isfinite(next_checkpoint):
+            if checkpoint_every is not None and math.isfinite(next_checkpoint):
                 chunk = min(chunk, max(1, round(min(checkpoint_every / self.dt, 2.0**62))))
             slack, done = 0.5 * self.dt, [0]
 
@@ -369,7 +369,7 @@ class Simulation:
                     bar.set_postfix(t=f"{self.time:.3f}s", dt=f"{self.dt:.2e}s", cg=self.solver_stats["iterations"], refresh=False)
                 if callback is not None and sample_due():
                     callback(self)
-                if self.time >= next_checkpoint - slack:
+                if checkpoint is not None and checkpoint_every is not None and self.time >= next_checkpoint - slack:
                     self.save_checkpoint(checkpoint)
                     next_checkpoint += checkpoint_every
                 if rule is not None and rule.check(self.time):
@@ -435,7 +435,7 @@ class Simulation:
         v = self._engine.surge_front(int(axis))
         return float("nan") if v is None else v
 
-    def _check_section(self, x: object, axis: object, width: object) -> None:
+    def _check_section(self, x: Any, axis: Any, width: Any) -> None:
         """Arguments of the probes: a coordinate, an axis index and None or a width > 0."""
         if not _is_real(x):
             raise invalid("x", x, "a coordinate in metres")
