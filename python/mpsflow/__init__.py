@@ -9,7 +9,7 @@ Quick look::
 """
 
 from . import media, probes
-from .errors import CheckpointError, InvalidParameterError, MpsError, SimulationUnstable, UnstableError
+from .errors import Cause, CheckpointError, InvalidParameterError, MpsError, SimulationUnstable, UnstableError
 from .media import Medium
 from .probes import steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
@@ -22,7 +22,7 @@ from .sweep import sweep
 
 __all__ = [
     "Box", "Polygon", "Scene", "Simulation", "Medium", "media", "cases", "probes", "steady",
-    "MpsError", "InvalidParameterError", "UnstableError", "SimulationUnstable", "CheckpointError",
+    "MpsError", "InvalidParameterError", "UnstableError", "SimulationUnstable", "CheckpointError", "Cause",
     "FLUID", "WALL", "DUMMY", "INFLOW",
     "scenefile", "Case", "Probe", "output", "plots", "sweep",
 ]

@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension ``mpsflow._core`` (the engine; use :class:`mpsflow.Simulation`)."""
 
-from typing import Any, Optional, Sequence
+from typing import Any, Optional, Sequence, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -94,3 +94,57 @@ def build_particles(
 ]:
     """Particles of a scene built from shapes ('water', 'solid', 'tank', 'open_tank') on the square or
     hexagonal lattice; the last item is the hexagonal lattice's spacings (a, b), or None."""
+
+# --- exceptions (made by the binding from the engine's error type; see mpsflow.errors) ---
+
+class MpsError(Exception):
+    """Base class of every error mpsflow raises on purpose."""
+
+class _InvalidParameter(MpsError):
+    def __init__(self, message: object, name: object = "", value: object = "", allowed: object = "") -> None: ...
+    @property
+    def name(self) -> Any: ...
+    @property
+    def value(self) -> Any: ...
+    @property
+    def allowed(self) -> Any: ...
+
+class InvalidParameterError(_InvalidParameter, ValueError):
+    """A parameter or input is outside what is allowed (also a ValueError)."""
+
+class Cause:
+    """Why a run went unstable: ``kind``, the variant's fields (attributes and ``fields``);
+    ``str()`` is the message."""
+
+    def __init__(self, kind: str, message: str, fields: Optional[dict[str, Union[int, float, str, None]]] = None) -> None: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def fields(self) -> dict[str, Union[int, float, str, None]]: ...
+    def __getattr__(self, name: str) -> Union[int, float, str, None]: ...
+
+class _Unstable(MpsError):
+    def __init__(self, message: object, step: int = 0, time: float = 0.0, particle: int = -1, cause: object = "") -> None: ...
+    @property
+    def step(self) -> int: ...
+    @property
+    def time(self) -> float: ...
+    @property
+    def particle(self) -> int: ...
+    @property
+    def cause(self) -> Any:
+        """A :class:`Cause` (for errors raised by the engine)."""
+    @property
+    def kind(self) -> Optional[str]: ...
+
+class UnstableError(_Unstable, RuntimeError):
+    """A run went unstable (also a RuntimeError); the simulation keeps the state before the failing step."""
+
+class CheckpointError(MpsError):
+    """A checkpoint file cannot be written or read back."""
+
+    def __init__(self, path: object, reason: str) -> None: ...
+    @property
+    def path(self) -> str: ...
+    @property
+    def reason(self) -> str: ...

@@ -676,10 +676,11 @@ impl<const D: usize> Simulation<D> {
                 self.last_solve = stats;
                 self.cg_iterations += stats.iterations as u64;
             }
-            Err(reason) => {
-                // the solver names no row: report the first unknown's particle
-                let worst = equation.particle_of.first().copied().unwrap_or(0) as usize;
-                return Err((worst, Cause::Solver { reason }));
+            Err(error) => {
+                // the particle of the row the failure is about (of the first unknown where none is)
+                let row = error.row().unwrap_or(0);
+                let particle = equation.particle_of.get(row).copied().unwrap_or(0) as usize;
+                return Err((particle, Cause::Solver(error)));
             }
         }
 

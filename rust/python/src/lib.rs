@@ -16,25 +16,8 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2,
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
-/// Raises the matching exception of `mpsflow.errors` (the one hierarchy under `mpsflow.MpsError`).
-fn to_py(py: Python<'_>, e: MpsError) -> PyErr {
-    let errors = match py.import("mpsflow.errors") {
-        Ok(m) => m,
-        Err(err) => return err,
-    };
-    let made = match &e {
-        MpsError::InvalidParameter { name, value, allowed } => {
-            errors.getattr("InvalidParameterError").and_then(|c| c.call1((e.to_string(), name.as_str(), value.as_str(), allowed.as_str())))
-        }
-        MpsError::Unstable { step, time, particle, cause } => {
-            errors.getattr("UnstableError").and_then(|c| c.call1((e.to_string(), *step, *time, *particle, cause.to_string())))
-        }
-    };
-    match made {
-        Ok(exc) => PyErr::from_value(exc),
-        Err(err) => err,
-    }
-}
+mod errors;
+use errors::to_py;
 
 fn invalid(name: &str, value: impl std::fmt::Display, allowed: &str) -> PyErr {
     Python::attach(|py| to_py(py, MpsError::invalid(name, value, allowed)))
@@ -911,4 +894,12 @@ mod _core {
     use super::Simulation;
     #[pymodule_export]
     use super::build_particles;
+    #[pymodule_export]
+    use super::errors::{CheckpointError, PyMpsError, UnstableCause};
+
+    /// The exception classes with two bases (`InvalidParameterError`, `UnstableError`).
+    #[pymodule_init]
+    fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
+        super::errors::add_to(m)
+    }
 }

@@ -17,11 +17,14 @@
 //! stopping rule `‖b − A x‖ ≤ tol ‖b‖` means what it means without deflation.
 
 use super::matrix::SymmetricCsr;
+use crate::error::SolverError;
 use faer::dyn_stack::{MemBuffer, MemStack};
-use faer::linalg::cholesky::llt::factor::LltRegularization;
+use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
 use faer::sparse::SparseColMatRef;
 use faer::sparse::SymbolicSparseColMatRef;
-use faer::sparse::linalg::cholesky::{CholeskySymbolicParams, LltRef, SymbolicCholesky, SymmetricOrdering, factorize_symbolic_cholesky};
+use faer::sparse::linalg::cholesky::{
+    CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
+};
 use faer::{Conj, MatMut, Par, Side};
 
 const UNASSIGNED: u32 = u32::MAX;
@@ -83,7 +86,7 @@ impl Deflation {
     }
 
     /// Aggregates the unknowns of `a`, builds `A Z` and `E = Zᵀ A Z` and factors `E`.
-    pub fn rebuild(&mut self, a: &SymmetricCsr) -> Result<(), String> {
+    pub fn rebuild(&mut self, a: &SymmetricCsr) -> Result<(), SolverError> {
         self.aggregate_unknowns(a);
         self.build_coarse_matrix(a);
         self.factor_coarse_matrix()
@@ -253,11 +256,11 @@ impl Deflation {
         self.touched = touched;
     }
 
-    fn factor_coarse_matrix(&mut self) -> Result<(), String> {
+    fn factor_coarse_matrix(&mut self) -> Result<(), SolverError> {
         let m = self.coarse_n;
         let pattern = SymbolicSparseColMatRef::new_checked(m, m, &self.e_ptr, None, &self.e_idx);
         let symbolic = factorize_symbolic_cholesky(pattern, Side::Lower, SymmetricOrdering::Amd, CholeskySymbolicParams::default())
-            .map_err(|e| format!("the deflation's coarse matrix could not be analysed: {e:?}"))?;
+            .map_err(|_| SolverError::CoarseAnalysisFailed { aggregates: m })?;
         self.factor.clear();
         self.factor.resize(symbolic.len_val(), 0.0);
         let scratch = symbolic
@@ -278,7 +281,17 @@ impl Deflation {
                 MemStack::new(stack),
                 Default::default(),
             )
-            .map_err(|e| format!("the deflation's coarse matrix is not positive definite ({m} aggregates): {e:?}"))?;
+            .map_err(|LltError::NonPositivePivot { index }| {
+                // faer counts the simplicial factorisation's pivots from 1, the supernodal one's
+                // from 0, in the fill-reducing order: back to the aggregate
+                let index = match symbolic.raw() {
+                    SymbolicCholeskyRaw::Simplicial(_) => index.saturating_sub(1),
+                    SymbolicCholeskyRaw::Supernodal(_) => index,
+                };
+                let aggregate = symbolic.perm().map_or(index, |perm| perm.arrays().0[index]);
+                let row = self.aggregate.iter().position(|&k| k as usize == aggregate);
+                SolverError::CoarseNotPositiveDefinite { aggregates: m, aggregate, row }
+            })?;
         self.symbolic = Some(std::sync::Arc::new(symbolic));
         self.coarse.clear();
         self.coarse.resize(m, 0.0);

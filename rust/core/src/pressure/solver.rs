@@ -3,6 +3,7 @@
 use super::deflation::Deflation;
 use super::ic0::{IncompleteCholesky, column, column_mut};
 use super::matrix::SymmetricCsr;
+pub use crate::error::SolverError;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
 use faer::matrix_free::conjugate_gradient::{CgError, CgParams, conjugate_gradient, conjugate_gradient_scratch};
 use faer::matrix_free::{InitialGuessStatus, LinOp, Precond};
@@ -190,6 +191,47 @@ pub struct Workspace {
     deflation: Deflation,
 }
 
+/// How a CG iteration stopped without converging (turned into a [`SolverError`] by
+/// [`solve_with`], which measures the residual).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Failure {
+    /// The iteration limit was reached.
+    NoConvergence,
+    /// `pᵀ A p ≤ 0` (or NaN); `row`: the unknown of the most negative term `p_i (A p)_i`, where
+    /// the iteration knows it.
+    Curvature { row: Option<usize> },
+    /// `rᵀ M⁻¹ r ≤ 0` (or NaN).
+    Preconditioner,
+}
+
+impl From<CgError<f64>> for Failure {
+    fn from(e: CgError<f64>) -> Self {
+        match e {
+            CgError::NoConvergence { .. } => Failure::NoConvergence,
+            CgError::NonPositiveDefiniteOperator => Failure::Curvature { row: None },
+            CgError::NonPositiveDefinitePreconditioner => Failure::Preconditioner,
+        }
+    }
+}
+
+/// The unknown `i` whose term `p_i q_i` of `pᵀ q` is the most negative (`None` if none is negative).
+fn most_negative_term(p: &[f64], q: &[f64]) -> Option<usize> {
+    let mut worst: Option<(usize, f64)> = None;
+    for (i, (pi, qi)) in p.iter().zip(q).enumerate() {
+        let term = pi * qi;
+        if term < 0.0 && worst.is_none_or(|(_, w)| term < w) {
+            worst = Some((i, term));
+        }
+    }
+    worst.map(|(i, _)| i)
+}
+
+/// The first row of `a` whose diagonal is not positive (`e_iᵀ A e_i ≤ 0`: `A` is not positive
+/// definite), if any.
+fn non_positive_diagonal(a: &SymmetricCsr) -> Option<usize> {
+    a.diagonal().iter().position(|d| !(*d > 0.0))
+}
+
 /// Preconditioned CG (Hestenes–Stiefel with the Polak form of β), stopping when the updated
 /// residual satisfies `‖r‖ < rel_tolerance ‖b‖` — faer's rule. Returns the iterations.
 ///
@@ -205,7 +247,7 @@ fn fused_cg(
     parallel: bool,
     vectors: &mut [Vec<f64>; 4],
     mut deflation: Option<&mut Deflation>,
-) -> Result<usize, CgError<f64>> {
+) -> Result<usize, Failure> {
     let n = b.len();
     let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     if b_norm == 0.0 {
@@ -233,7 +275,7 @@ fn fused_cg(
     }
     let mut rz = m.apply_dot(r, p);
     if !(rz > 0.0) {
-        return Err(CgError::NonPositiveDefinitePreconditioner);
+        return Err(Failure::Preconditioner);
     }
     for iteration in 0..options.max_iterations {
         let pq = match deflation.as_deref_mut() {
@@ -244,7 +286,7 @@ fn fused_cg(
             }
         };
         if !(pq > 0.0) {
-            return Err(CgError::NonPositiveDefiniteOperator);
+            return Err(Failure::Curvature { row: most_negative_term(p, q) });
         }
         let alpha = rz / pq;
         rr = 0.0;
@@ -258,7 +300,7 @@ fn fused_cg(
         }
         let rz_new = m.apply_dot(r, z);
         if !(rz_new > 0.0) {
-            return Err(CgError::NonPositiveDefinitePreconditioner);
+            return Err(Failure::Preconditioner);
         }
         let beta = rz_new / rz;
         rz = rz_new;
@@ -266,13 +308,12 @@ fn fused_cg(
             *pi = zi + beta * *pi;
         }
     }
-    let abs_residual = rr.sqrt();
-    Err(CgError::NoConvergence { abs_residual, rel_residual: abs_residual / b_norm })
+    Err(Failure::NoConvergence)
 }
 
 /// Solves `A x = b` by preconditioned CG, starting from the `x` given (warm start).
 /// On failure `x` holds the last iterate and the error says why.
-pub fn solve(a: &SymmetricCsr, b: &[f64], x: &mut [f64], options: &SolverOptions, parallel: bool) -> Result<SolveStats, String> {
+pub fn solve(a: &SymmetricCsr, b: &[f64], x: &mut [f64], options: &SolverOptions, parallel: bool) -> Result<SolveStats, SolverError> {
     solve_with(&mut Workspace::default(), a, b, x, options, parallel)
 }
 
@@ -285,7 +326,7 @@ pub fn solve_with(
     x: &mut [f64],
     options: &SolverOptions,
     parallel: bool,
-) -> Result<SolveStats, String> {
+) -> Result<SolveStats, SolverError> {
     let n = b.len();
     assert_eq!(a.nrows(), n, "matrix and right-hand side differ in size");
     assert_eq!(x.len(), n, "matrix and solution differ in size");
@@ -301,18 +342,20 @@ pub fn solve_with(
         max_iters: options.max_iterations,
         ..Default::default()
     };
-    fn run(precond: impl Precond<f64>, op: Symmetric<'_>, x: &mut [f64], b: &[f64], params: CgParams<f64>) -> Result<usize, CgError<f64>> {
+    fn run(precond: impl Precond<f64>, op: Symmetric<'_>, x: &mut [f64], b: &[f64], params: CgParams<f64>) -> Result<usize, Failure> {
         let n = b.len();
         let rhs = MatRef::from_column_major_slice(b, n, 1);
         let out = MatMut::from_column_major_slice_mut(x, n, 1);
         let mut buffer = MemBuffer::new(conjugate_gradient_scratch(&precond, op, 1, Par::Seq));
-        conjugate_gradient(out, &precond, op, rhs, params, |_| {}, Par::Seq, MemStack::new(&mut buffer)).map(|info| info.iter_count)
+        conjugate_gradient(out, &precond, op, rhs, params, |_| {}, Par::Seq, MemStack::new(&mut buffer))
+            .map(|info| info.iter_count)
+            .map_err(Failure::from)
     }
     let preconditioner = options.effective_preconditioner(a);
     let two_level = preconditioner == Preconditioner::TwoLevel;
     if two_level {
         if options.kernel == CgKernel::Faer {
-            return Err("the two-level preconditioner needs the fused CG kernel".into());
+            return Err(SolverError::TwoLevelNeedsFusedKernel);
         }
         workspace.deflation.rebuild(a)?;
     }
@@ -360,18 +403,34 @@ pub fn solve_with(
     let b_norm = b.iter().map(|v| v * v).sum::<f64>().sqrt();
     let r_norm = b.iter().zip(ax.iter()).map(|(bi, ai)| (bi - ai).powi(2)).sum::<f64>().sqrt();
     stats.relative_residual = if b_norm > 0.0 { r_norm / b_norm } else { r_norm };
-    match result {
+    let failure = match result {
         Ok(iterations) => {
             stats.iterations = iterations;
-            Ok(stats)
+            return Ok(stats);
         }
-        Err(CgError::NoConvergence { .. }) => Err(format!(
-            "CG did not reach the relative tolerance {:.1e} in {} iterations (relative residual {:.2e}, {n} unknowns)",
-            options.rel_tolerance, options.max_iterations, stats.relative_residual
-        )),
-        Err(CgError::NonPositiveDefiniteOperator) => Err(format!("the pressure matrix is not positive definite ({n} unknowns)")),
-        Err(CgError::NonPositiveDefinitePreconditioner) => Err("the preconditioner is not positive definite".into()),
+        Err(failure) => failure,
+    };
+    // classified after the fact, from the last iterate: nothing here changes a converged solve
+    let residual = |i: usize| b[i] - ax[i];
+    // the first non-finite entry of b where there is one: the two-level correction spreads it
+    // over its aggregate
+    if let Some(row) = (0..n).find(|&i| !b[i].is_finite()).or_else(|| (0..n).find(|&i| !residual(i).is_finite())) {
+        return Err(SolverError::NonFiniteResidual { row, unknowns: n });
     }
+    Err(match failure {
+        Failure::NoConvergence => {
+            let row = (0..n).fold(0, |worst, i| if residual(i).abs() > residual(worst).abs() { i } else { worst });
+            SolverError::NotConverged {
+                iterations: options.max_iterations,
+                tolerance: options.rel_tolerance,
+                relative_residual: stats.relative_residual,
+                unknowns: n,
+                row,
+            }
+        }
+        Failure::Curvature { row } => SolverError::NotPositiveDefinite { row: non_positive_diagonal(a).or(row), unknowns: n },
+        Failure::Preconditioner => SolverError::PreconditionerNotPositiveDefinite { row: non_positive_diagonal(a) },
+    })
 }
 
 #[cfg(test)]
@@ -594,7 +653,7 @@ mod tests {
         let err =
             solve(&a, &b, &mut x, &SolverOptions { preconditioner: Preconditioner::TwoLevel, kernel: CgKernel::Faer, ..options }, false)
                 .unwrap_err();
-        assert!(err.contains("fused"), "{err}");
+        assert!(err.to_string().contains("fused"), "{err}");
     }
 
     #[test]
@@ -614,6 +673,151 @@ mod tests {
         let options =
             SolverOptions { preconditioner: Preconditioner::Jacobi, rel_tolerance: 1e-12, max_iterations: 3, ..Default::default() };
         let err = solve(&a, &b, &mut x, &options, false).unwrap_err();
-        assert!(err.contains("did not reach"), "{err}");
+        assert!(err.to_string().contains("did not reach"), "{err}");
+    }
+
+    /// `A` with the given diagonal and symmetric couplings `(i, j, a_ij)`, `i < j`.
+    fn matrix(diagonal: &[f64], couplings: &[(usize, usize, f64)]) -> SymmetricCsr {
+        let n = diagonal.len();
+        let mut rows: Vec<Vec<(u32, f64)>> = diagonal.iter().enumerate().map(|(i, &d)| vec![(i as u32, d)]).collect();
+        for &(i, j, v) in couplings {
+            rows[i].push((j as u32, v));
+            rows[j].push((i as u32, v));
+        }
+        let (mut ptr, mut idx, mut val) = (vec![0], vec![], vec![]);
+        for mut row in rows {
+            row.sort_by_key(|e| e.0);
+            idx.extend(row.iter().map(|e| e.0));
+            val.extend(row.iter().map(|e| e.1));
+            ptr.push(idx.len());
+        }
+        SymmetricCsr::from_parts(n, ptr, idx, val)
+    }
+
+    /// One iteration allowed: not converged, with the limit, the tolerance, the residual measured
+    /// after the solve (as in the stats of a converged one) and the unknown of the largest residual.
+    #[test]
+    fn one_iteration_does_not_converge_and_names_the_largest_residual() {
+        let (a, b) = real_ppe(0.45e-9);
+        for kernel in [CgKernel::Fused, CgKernel::Faer] {
+            let options = SolverOptions { max_iterations: 1, rel_tolerance: 1e-12, kernel, two_level_above: None, ..Default::default() };
+            let mut x = vec![0.0; b.len()];
+            let err = solve(&a, &b, &mut x, &options, false).unwrap_err();
+            let mut ax = vec![0.0; b.len()];
+            a.multiply(&x, &mut ax, false);
+            let r: Vec<f64> = b.iter().zip(&ax).map(|(bi, ai)| bi - ai).collect();
+            let norm = |v: &[f64]| v.iter().map(|v| v * v).sum::<f64>().sqrt();
+            let worst = (0..r.len()).fold(0, |w, i| if r[i].abs() > r[w].abs() { i } else { w });
+            assert_eq!(
+                err,
+                SolverError::NotConverged {
+                    iterations: 1,
+                    tolerance: 1e-12,
+                    relative_residual: norm(&r) / norm(&b),
+                    unknowns: b.len(),
+                    row: worst
+                },
+                "{kernel:?}"
+            );
+            assert!(norm(&r) / norm(&b) > 1e-3, "one iteration is far from the tolerance");
+            assert_eq!(err.row(), Some(worst));
+        }
+    }
+
+    /// A negative diagonal entry (row 13 of a 1-D Laplacian): the CG breaks down, naming that row,
+    /// in its curvature with IC(0) (whose pivots stay positive) and, with the fused kernel, in the
+    /// preconditioner with Jacobi (its entry 1/a_ii < 0).
+    #[test]
+    fn a_negative_diagonal_breaks_down_naming_its_row() {
+        let mut diagonal = vec![2.01; 20];
+        diagonal[13] = -10.0;
+        let a = matrix(&diagonal, &(0..19).map(|i| (i, i + 1, -1.0)).collect::<Vec<_>>());
+        let mut b = vec![0.0; 20];
+        b[13] = 1.0;
+        for kernel in [CgKernel::Fused, CgKernel::Faer] {
+            let solve_with = |preconditioner| {
+                let mut x = vec![0.0; 20];
+                let options = SolverOptions { preconditioner, kernel, ..Default::default() };
+                solve(&a, &b, &mut x, &options, false).unwrap_err()
+            };
+            assert_eq!(
+                solve_with(Preconditioner::IncompleteCholesky),
+                SolverError::NotPositiveDefinite { row: Some(13), unknowns: 20 },
+                "{kernel:?}"
+            );
+            // faer's CG tests the curvature before the preconditioner
+            let jacobi = match kernel {
+                CgKernel::Fused => SolverError::PreconditionerNotPositiveDefinite { row: Some(13) },
+                CgKernel::Faer => SolverError::NotPositiveDefinite { row: Some(13), unknowns: 20 },
+            };
+            assert_eq!(solve_with(Preconditioner::Jacobi), jacobi, "{kernel:?}");
+        }
+    }
+
+    /// An indefinite matrix with a positive diagonal (rows 2 and 3 coupled by 2 > 1: eigenvalues 3
+    /// and −1): no diagonal entry witnesses it, and the fused CG names the unknown whose term of
+    /// `pᵀ A p` is negative. With b = (0, 0, 2, −1, 0) and Jacobi (z = r): p = b, A p = (0, 0, 0, 3, 0),
+    /// pᵀ A p = −3 from row 3 alone. faer's CG does not say where.
+    #[test]
+    fn an_indefinite_matrix_breaks_down_at_its_negative_curvature() {
+        let a = matrix(&[1.0; 5], &[(2, 3, 2.0)]);
+        let b = [0.0, 0.0, 2.0, -1.0, 0.0];
+        for (kernel, row) in [(CgKernel::Fused, Some(3)), (CgKernel::Faer, None)] {
+            let mut x = vec![0.0; 5];
+            let options = SolverOptions { preconditioner: Preconditioner::Jacobi, kernel, ..Default::default() };
+            assert_eq!(solve(&a, &b, &mut x, &options, false), Err(SolverError::NotPositiveDefinite { row, unknowns: 5 }), "{kernel:?}");
+        }
+    }
+
+    /// A NaN in the right-hand side: the residual is not finite at that unknown (before the enum
+    /// this read "the preconditioner is not positive definite").
+    #[test]
+    fn a_non_finite_right_hand_side_is_named() {
+        let a = banded(10, 1);
+        let mut b = vec![1.0; 10];
+        b[4] = f64::NAN;
+        for preconditioner in [Preconditioner::Jacobi, Preconditioner::IncompleteCholesky, Preconditioner::TwoLevel] {
+            let mut x = vec![0.0; 10];
+            let options = SolverOptions { preconditioner, ..Default::default() };
+            assert_eq!(
+                solve(&a, &b, &mut x, &options, false),
+                Err(SolverError::NonFiniteResidual { row: 4, unknowns: 10 }),
+                "{preconditioner:?}"
+            );
+        }
+    }
+
+    /// The two-level solver on a 1-D Laplacian with one uncoupled row of negative diagonal: that row
+    /// is an aggregate of its own whose coarse pivot `e_kk = a_ii < 0` stops the coarse
+    /// factorisation, which names the aggregate and the row (wherever the fill-reducing ordering
+    /// puts it).
+    #[test]
+    fn a_negative_coarse_pivot_names_its_aggregate_and_row() {
+        for lone in [0, 4, 7, 10, 15, 23] {
+            let mut diagonal = vec![2.01; 24];
+            diagonal[lone] = -1.0;
+            let couplings: Vec<_> = (0..23).filter(|&i| i + 1 != lone && i != lone).map(|i| (i, i + 1, -1.0)).collect();
+            let a = matrix(&diagonal, &couplings);
+            let mut workspace = Workspace::default();
+            let mut x = vec![0.0; 24];
+            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
+            let err = solve_with(&mut workspace, &a, &[1.0; 24], &mut x, &options, false).unwrap_err();
+            let aggregates = workspace.deflation.aggregates();
+            let aggregate = aggregates[lone] as usize;
+            assert_eq!(aggregates.iter().filter(|&&k| k as usize == aggregate).count(), 1, "row {lone} alone");
+            assert_eq!(
+                err,
+                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: Some(lone) }
+            );
+            assert!(err.to_string().starts_with("the deflation's coarse matrix is not positive definite"), "{err}");
+        }
+    }
+
+    #[test]
+    fn the_two_level_preconditioner_with_faers_kernel_is_refused() {
+        let a = banded(10, 1);
+        let mut x = vec![0.0; 10];
+        let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, kernel: CgKernel::Faer, ..Default::default() };
+        assert_eq!(solve(&a, &[1.0; 10], &mut x, &options, false), Err(SolverError::TwoLevelNeedsFusedKernel));
     }
 }
