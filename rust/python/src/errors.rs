@@ -22,7 +22,7 @@ pub struct PyMpsError;
 #[pymethods]
 impl PyMpsError {
     #[new]
-    #[pyo3(signature = (*_args, **_kwargs))]
+    #[pyo3(signature = (*_args, **_kwargs), text_signature = "(*args)")]
     fn new(_args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> Self {
         PyMpsError
     }
@@ -46,7 +46,7 @@ pub struct InvalidParameterFields {
 #[pymethods]
 impl InvalidParameterFields {
     #[new]
-    #[pyo3(signature = (message, name = None, value = None, allowed = None))]
+    #[pyo3(signature = (message, name = None, value = None, allowed = None), text_signature = "(message, name='', value='', allowed='')")]
     fn new(
         py: Python<'_>,
         message: Py<PyAny>,
@@ -97,7 +97,10 @@ pub struct UnstableFields {
 #[pymethods]
 impl UnstableFields {
     #[new]
-    #[pyo3(signature = (message, step = 0, time = 0.0, particle = -1, cause = None))]
+    #[pyo3(
+        signature = (message, step = 0, time = 0.0, particle = -1, cause = None),
+        text_signature = "(message, step=0, time=0.0, particle=-1, cause='')"
+    )]
     fn new(py: Python<'_>, message: Py<PyAny>, step: u64, time: f64, particle: i64, cause: Option<Py<PyAny>>) -> PyClassInitializer<Self> {
         let cause = cause.unwrap_or_else(|| PyString::new(py, "").into_any().unbind());
         PyClassInitializer::from(PyMpsError).add_subclass(UnstableFields { message, step, time, particle, cause })
@@ -163,6 +166,9 @@ impl CheckpointError {
         &self.message
     }
 }
+
+/// The arguments of `Cause(kind, message, fields)`.
+type CauseArgs<'py> = (String, String, Bound<'py, PyDict>);
 
 /// A field's value of a [`UnstableCause`].
 #[derive(Debug, Clone, PartialEq)]
@@ -241,7 +247,7 @@ impl From<&Cause> for UnstableCause {
 #[pymethods]
 impl UnstableCause {
     #[new]
-    #[pyo3(signature = (kind, message, fields = None))]
+    #[pyo3(signature = (kind, message, fields = None), text_signature = "(kind, message, fields=None)")]
     fn new(kind: String, message: String, fields: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let fields = match fields {
             None => vec![],
@@ -273,7 +279,8 @@ impl UnstableCause {
         }
     }
 
-    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyType>, (String, String, Bound<'py, PyDict>))> {
+    /// ``(Cause, (kind, message, fields))``: pickles as its constructor's call.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyType>, CauseArgs<'py>)> {
         let me = slf.get();
         Ok((slf.get_type(), (me.kind.clone(), me.message.clone(), me.fields(slf.py())?)))
     }

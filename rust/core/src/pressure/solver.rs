@@ -229,7 +229,7 @@ fn most_negative_term(p: &[f64], q: &[f64]) -> Option<usize> {
 /// The first row of `a` whose diagonal is not positive (`e_iᵀ A e_i ≤ 0`: `A` is not positive
 /// definite), if any.
 fn non_positive_diagonal(a: &SymmetricCsr) -> Option<usize> {
-    a.diagonal().iter().position(|d| !(*d > 0.0))
+    a.diagonal().iter().position(|&d| d <= 0.0 || d.is_nan())
 }
 
 /// Preconditioned CG (Hestenes–Stiefel with the Polak form of β), stopping when the updated
