@@ -813,6 +813,94 @@ mod tests {
         }
     }
 
+    /// As above with the negative row coupled to its neighbours: its aggregate is coupled to
+    /// others, the fill-reducing ordering moves it, and the failure still names it (the other
+    /// aggregates are diagonally dominant, so their pivots stay positive).
+    #[test]
+    fn a_negative_coarse_pivot_is_found_through_the_ordering() {
+        for lone in [3, 11, 20, 28, 36] {
+            let mut diagonal = vec![2.01; 40];
+            diagonal[lone] = -10.0;
+            let a = matrix(&diagonal, &(0..39).map(|i| (i, i + 1, -1.0)).collect::<Vec<_>>());
+            let mut workspace = Workspace::default();
+            let mut x = vec![0.0; 40];
+            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
+            let err = solve_with(&mut workspace, &a, &[1.0; 40], &mut x, &options, false).unwrap_err();
+            let aggregates = workspace.deflation.aggregates();
+            let aggregate = aggregates[lone] as usize;
+            let first = aggregates.iter().position(|&k| k as usize == aggregate);
+            assert_eq!(
+                err,
+                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
+                "row {lone}"
+            );
+        }
+    }
+
+    /// The same on a 2-D five-point Laplacian of 120 × 120 unknowns (a coarse matrix of thousands
+    /// of aggregates).
+    #[test]
+    fn a_negative_coarse_pivot_is_found_in_a_large_coarse_matrix() {
+        let side = 120;
+        let n = side * side;
+        let mut couplings = vec![];
+        for i in 0..side {
+            for j in 0..side {
+                let k = i * side + j;
+                if j + 1 < side {
+                    couplings.push((k, k + 1, -1.0));
+                }
+                if i + 1 < side {
+                    couplings.push((k, k + side, -1.0));
+                }
+            }
+        }
+        for lone in [0, 61 * side + 17, n - 1] {
+            let mut diagonal = vec![4.01; n];
+            diagonal[lone] = -40.0;
+            let a = matrix(&diagonal, &couplings);
+            let mut workspace = Workspace::default();
+            let mut x = vec![0.0; n];
+            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
+            let err = solve_with(&mut workspace, &a, &vec![1.0; n], &mut x, &options, false).unwrap_err();
+            let aggregates = workspace.deflation.aggregates();
+            let aggregate = aggregates[lone] as usize;
+            let first = aggregates.iter().position(|&k| k as usize == aggregate);
+            assert_eq!(
+                err,
+                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
+                "row {lone}"
+            );
+        }
+    }
+
+    /// The same in a 3-D pressure matrix made indefinite at one row (its coarse matrix is denser;
+    /// faer still factors it simplicially, so the supernodal factorisation's pivot, counted from 0,
+    /// is not exercised here).
+    #[test]
+    fn a_negative_coarse_pivot_is_found_in_a_3d_pressure_matrix() {
+        let (a3, b3) = real_ppe_3d();
+        let n = b3.len();
+        for lone in [0, n / 3, n - 1] {
+            let (ptr, idx, mut val) = a3.clone().into_parts();
+            let at = ptr[lone] + a3.diagonal_position(lone);
+            val[at] = -1e3 * val[at].abs();
+            let a = SymmetricCsr::from_parts(n, ptr, idx, val);
+            let mut workspace = Workspace::default();
+            let mut x = vec![0.0; n];
+            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
+            let err = solve_with(&mut workspace, &a, &b3, &mut x, &options, false).unwrap_err();
+            let aggregates = workspace.deflation.aggregates();
+            let aggregate = aggregates[lone] as usize;
+            let first = aggregates.iter().position(|&k| k as usize == aggregate);
+            assert_eq!(
+                err,
+                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
+                "row {lone}"
+            );
+        }
+    }
+
     #[test]
     fn the_two_level_preconditioner_with_faers_kernel_is_refused() {
         let a = banded(10, 1);
