@@ -19,6 +19,8 @@ def _stub_names() -> dict[str, set[str]]:
     tree = ast.parse(STUB.read_text(encoding="utf-8"))
     names: dict[str, set[str]] = {}
     for node in tree.body:
+        if _private(node):
+            continue  # private helpers of the stub (e.g. the exceptions' bases): not published
         if isinstance(node, ast.ClassDef):
             names[node.name] = {n.name for n in node.body if isinstance(n, (ast.FunctionDef, ast.AnnAssign)) and not _private(n)}
             names[node.name] |= {n.target.id for n in node.body if isinstance(n, ast.AnnAssign) and isinstance(n.target, ast.Name)}
