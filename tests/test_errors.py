@@ -3,9 +3,8 @@ pickling (a dask sweep sends them between processes)."""
 
 import pickle
 
-import pytest
-
 import mpsflow as mf
+import pytest
 from mpsflow import _core, errors
 
 
@@ -65,7 +64,7 @@ def test_a_courant_violation_is_a_typed_cause():
     assert str(e.cause) == f"moved {e.cause.courant:.3f} spacings in one step (Courant number above 1); reduce dt"
     assert sim.kind[e.particle] == mf.FLUID
     with pytest.raises(AttributeError, match="no field"):
-        e.cause.speed
+        _ = e.cause.speed
 
 
 def test_a_failed_pressure_solve_is_a_solver_cause_naming_its_unknown():

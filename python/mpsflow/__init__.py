@@ -8,16 +8,13 @@ Quick look::
     print(sim.surge_front())
 """
 
-from . import media, probes
+from . import cases, media, output, plots, probes, scenefile
 from .errors import Cause, CheckpointError, InvalidParameterError, MpsError, SimulationUnstable, UnstableError
 from .media import Medium
-from .probes import steady
+from .probes import Probe, steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
-from .simulation import Simulation
-from . import cases
-from . import output, plots, scenefile
-from .probes import Probe
 from .scenefile import Case
+from .simulation import Simulation
 from .sweep import sweep
 
 __all__ = [

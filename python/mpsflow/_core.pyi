@@ -1,6 +1,6 @@
 """Type stubs of the Rust extension ``mpsflow._core`` (the engine; use :class:`mpsflow.Simulation`)."""
 
-from typing import Any, Optional, Sequence, Union
+from typing import Any, Optional, Union
 
 import numpy as np
 import numpy.typing as npt
