@@ -569,7 +569,7 @@ mod tests {
         list.build(&x, &domain, re, false);
         // the ones at 1 − 1e-9 must be in; those at 1 + 1e-9 must be out
         let inside = list.of(0).len();
-        assert!(inside >= 64 && inside <= 128, "{inside}");
+        assert!((64..=128).contains(&inside), "{inside}");
     }
 
     #[test]

@@ -179,6 +179,9 @@ fn scene_description(scene: &Bound<'_, PyAny>) -> PyResult<SceneDescription> {
     pythonize::depythonize(scene).map_err(|e| invalid("scene", e, "a scene description (mpsflow.Scene.description())"))
 }
 
+/// A velocity profile as numpy arrays: (coordinate, velocity, count) per bin.
+type Profile<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u64>>);
+
 /// The engine: a simulation of one scene with fixed parameters.
 #[pyclass(module = "mpsflow._core")]
 struct Simulation {
@@ -362,7 +365,7 @@ impl Simulation {
         width: f64,
         across: usize,
         bin: f64,
-    ) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<u64>>)> {
+    ) -> PyResult<Profile<'py>> {
         let prof = with_sim!(&self.engine, s, probes::velocity_profile(&s.particles, axis, position, width, across, bin))
             .map_err(|e| to_py(py, e))?;
         Ok((

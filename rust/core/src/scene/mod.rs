@@ -134,11 +134,10 @@ impl<const D: usize> Scene<D> {
             }
         }
         match &self.inflow {
-            Some(Inflow::Reservoir(r)) => {
-                if !(r.level > r.region.lo[D - 1] && r.level <= r.region.hi[D - 1] && r.level.is_finite()) {
-                    return Err(MpsError::invalid("reservoir level", r.level, "a level inside the reservoir's box"));
-                }
+            Some(Inflow::Reservoir(r)) if !(r.level > r.region.lo[D - 1] && r.level <= r.region.hi[D - 1] && r.level.is_finite()) => {
+                return Err(MpsError::invalid("reservoir level", r.level, "a level inside the reservoir's box"));
             }
+            Some(Inflow::Reservoir(_)) => {}
             Some(Inflow::Buffer(b)) => {
                 if b.axis >= D - 1 || b.side.abs() != 1.0 || !b.face.is_finite() {
                     return Err(MpsError::invalid(
