@@ -173,6 +173,37 @@ impl LocalMedium {
     }
 }
 
+/// Temporary velocity of eq. (10) for one fluid particle and the factor `h` that the pressure
+/// correction must use with it, `u^{k+1} = u* − h ∇p/ρ`. `factor` = n/C_r, `forcing` = the explicit
+/// acceleration without the resistance ((ν/n)∇²u + g + f), `drag` = g (a + b|u|).
+///
+/// - Explicit (eq. 10): `u* = u + (nΔt/C_r)(F − drag·u)`, `h = nΔt/C_r`.
+/// - Semi-implicit: the drag acts on the end-of-step velocity,
+///   `u^{k+1} = (u + (nΔt/C_r)(F − ∇p/ρ)) / (1 + (nΔt/C_r) drag)`, so
+///   `u* = (u + (nΔt/C_r) F)/(1 + (nΔt/C_r) drag)` and `h = (nΔt/C_r)/(1 + (nΔt/C_r) drag)`;
+///   the same `h` scales the pressure equation's source (its `C_r/n` becomes `Δt/h`), so water at
+///   rest keeps its hydrostatic pressure.
+///
+/// In free water (factor 1, drag 0) both give `u + Δt F` and `h = Δt`, bit for bit.
+#[inline]
+pub fn temporary_velocity<const D: usize>(
+    u: &SVector<f64, D>,
+    factor: f64,
+    dt: f64,
+    forcing: &SVector<f64, D>,
+    drag: f64,
+    resistance: Resistance,
+) -> (SVector<f64, D>, f64) {
+    let h = factor * dt;
+    match resistance {
+        Resistance::Explicit => (u + (forcing - u * drag) * h, h),
+        Resistance::SemiImplicit => {
+            let d = 1.0 + h * drag;
+            ((u + forcing * h) / d, h / d)
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -202,36 +233,5 @@ mod tests {
         let bad = Medium { porosity: 5e-324, ..Medium::FREE_WATER };
         assert!(!bad.inertia_coefficient().is_finite());
         assert!(bad.validate(1).unwrap_err().to_string().contains("media[1].porosity"));
-    }
-}
-
-/// Temporary velocity of eq. (10) for one fluid particle and the factor `h` that the pressure
-/// correction must use with it, `u^{k+1} = u* − h ∇p/ρ`. `factor` = n/C_r, `forcing` = the explicit
-/// acceleration without the resistance ((ν/n)∇²u + g + f), `drag` = g (a + b|u|).
-///
-/// - Explicit (eq. 10): `u* = u + (nΔt/C_r)(F − drag·u)`, `h = nΔt/C_r`.
-/// - Semi-implicit: the drag acts on the end-of-step velocity,
-///   `u^{k+1} = (u + (nΔt/C_r)(F − ∇p/ρ)) / (1 + (nΔt/C_r) drag)`, so
-///   `u* = (u + (nΔt/C_r) F)/(1 + (nΔt/C_r) drag)` and `h = (nΔt/C_r)/(1 + (nΔt/C_r) drag)`;
-///   the same `h` scales the pressure equation's source (its `C_r/n` becomes `Δt/h`), so water at
-///   rest keeps its hydrostatic pressure.
-///
-/// In free water (factor 1, drag 0) both give `u + Δt F` and `h = Δt`, bit for bit.
-#[inline]
-pub fn temporary_velocity<const D: usize>(
-    u: &SVector<f64, D>,
-    factor: f64,
-    dt: f64,
-    forcing: &SVector<f64, D>,
-    drag: f64,
-    resistance: Resistance,
-) -> (SVector<f64, D>, f64) {
-    let h = factor * dt;
-    match resistance {
-        Resistance::Explicit => (u + (forcing - u * drag) * h, h),
-        Resistance::SemiImplicit => {
-            let d = 1.0 + h * drag;
-            ((u + forcing * h) / d, h / d)
-        }
     }
 }
