@@ -72,6 +72,24 @@ impl InflowBuffer {
         if z > self.level - spacing { 0.0 } else { density * gravity * (self.level - z) }
     }
 
+    /// The Dirichlet rows of the pressure equation: every inflow particle gets its given pressure
+    /// ([`InflowBuffer::pressure`]) and is marked in `given` (no unknown).
+    pub fn give_pressure<const D: usize>(
+        &self,
+        particles: &mut Particles<D>,
+        density: f64,
+        gravity: f64,
+        spacing: f64,
+        given: &mut [bool],
+    ) {
+        for i in 0..particles.len() {
+            if particles.kind[i] == Kind::Inflow {
+                particles.pressure[i] = self.pressure(particles.position[i][D - 1], density, gravity, spacing);
+                given[i] = true;
+            }
+        }
+    }
+
     /// Signed distance behind the face (> 0 inside the buffer, < 0 in the domain).
     fn behind<const D: usize>(&self, x: &SVector<f64, D>) -> f64 {
         (x[self.axis] - self.face) * self.side

@@ -8,6 +8,9 @@ use crate::kernel::KernelConstants;
 use crate::operators::{Stencil, for_each_particle};
 use nalgebra::SVector;
 
+/// The largest shift in one step, in particle spacings: `|δr_i| ≤ MAX_SHIFT · l0`.
+pub const MAX_SHIFT: f64 = 0.1;
+
 /// Shift of each fluid particle, Fickian with the diffusion coefficient of Lind et al. (2012),
 /// `D_i = A l0 |u_i| Δt`: `δr_i = −D_i ∇C_i`, with the concentration gradient in the MPS gradient
 /// form `∇C_i = (d/n0) Σ_j r_ij/|r_ij|² w_ij` (zero on a full lattice, growing as neighbours

@@ -25,8 +25,9 @@
 //! through the pressure. With eqs. (5) and (12) the force is not the constraint's gradient and can
 //! do net work: a tank at rest then leaves its lattice (docs/stability/tank_instability.md).
 
-use super::ConstraintWeight;
-use super::{NO_ROW, PressureEquation, matrix::SymmetricCsr, number_unknowns};
+use super::scheme::{PressureScheme, System};
+use super::source::{SourceCoefficients, fill_source};
+use super::{ConstraintWeight, NO_ROW, PorousPressure, PressureEquation, assemble_into, matrix::SymmetricCsr, number_unknowns};
 use crate::kernel::{KernelConstants, smooth_weight, smooth_weight_derivative, weight, weight_derivative};
 use crate::operators::Stencil;
 use nalgebra::SVector;
@@ -238,6 +239,104 @@ impl<const D: usize> Constraint<D> {
         }
         let matrix = SymmetricCsr::from_sorted_rows(m, row_ptr, col_idx, values);
         *equation = PressureEquation { row_of, particle_of, matrix, rhs };
+    }
+}
+
+/// The constraint model as a [`PressureScheme`]: its Jacobian, built once n* is known, gives the
+/// pressure equation's projection and the pressure force; `laplacian_blend` of the pressure
+/// equation is eq. (12)'s in divergence form (see [`super::PressureModel::Constraint`]). Always in
+/// divergence form inside a porous medium (`h_i/Δt` in `J H Jᵀ`).
+#[derive(Debug, Clone, Default)]
+pub struct ConstraintModel<const D: usize> {
+    laplacian_blend: f64,
+    weight: ConstraintWeight,
+    /// The number-density constraint's Jacobian at r*.
+    constraint: Constraint<D>,
+    /// Eq. (12)'s part of the pressure equation, and its source (kept for their storage).
+    blended_equation: PressureEquation,
+    blended_source: Vec<f64>,
+}
+
+impl<const D: usize> ConstraintModel<D> {
+    pub fn new(laplacian_blend: f64, weight: ConstraintWeight) -> Self {
+        ConstraintModel { laplacian_blend, weight, ..Default::default() }
+    }
+}
+
+impl<const D: usize> PressureScheme<D> for ConstraintModel<D> {
+    fn name(&self) -> &'static str {
+        "constraint"
+    }
+
+    fn porous_pressure(&self) -> PorousPressure {
+        PorousPressure::HarmonicMean
+    }
+
+    /// The Jacobian `J` at r* ([`Constraint::build`]); the mixed source's rate is that of the
+    /// constraint's number density, `Σ_i J_ki·u*_i`, in place of the divergence model.
+    fn prepare(
+        &mut self,
+        stencil: &Stencil<'_, D>,
+        kernel: &KernelConstants,
+        number_density: &[f64],
+        velocity: &[SVector<f64, D>],
+        rate: Option<&mut [f64]>,
+    ) {
+        self.constraint.build(stencil, kernel, self.weight, number_density);
+        if let Some(rate) = rate {
+            self.constraint.number_density_rate(velocity, rate);
+        }
+    }
+
+    /// Deviation `n*_k − n0` and rate `Σ_i J_ki·u*_i`: n0 times eq. (12)'s, as the matrix is n0
+    /// times eq. (12)'s. Never scaled locally (divergence form).
+    fn source(
+        &self,
+        coefficients: &SourceCoefficients,
+        _number_density: &[f64],
+        _n0: f64,
+        rate: &[f64],
+        _correction_step: Option<&[f64]>,
+        out: &mut [f64],
+    ) {
+        let c = &self.constraint;
+        fill_source(coefficients, None, |i| (c.density[i] - c.n0, rate[i]), out);
+    }
+
+    /// Eq. (12)'s part in divergence form, scaled to the constraint's `S/d`, then `(d/S) J H Jᵀ`
+    /// blended with it ([`Constraint::assemble_into`]).
+    fn assemble(&mut self, equation: &mut PressureEquation, s: &System<'_, D>) {
+        let sd = self.constraint.lattice_sum / D as f64;
+        let mut laplacian = std::mem::take(&mut self.blended_equation);
+        self.blended_source.clear();
+        self.blended_source.extend(s.source.iter().map(|b| b / sd));
+        assemble_into(
+            &mut laplacian,
+            &s.stencil,
+            s.kernel,
+            s.given,
+            s.given_pressure,
+            &self.blended_source,
+            s.diagonal_shift,
+            s.coefficient,
+        );
+        let blend = (&laplacian, self.laplacian_blend);
+        self.constraint.assemble_into(
+            equation,
+            &s.stencil,
+            s.given,
+            s.given_pressure,
+            s.source,
+            s.diagonal_shift * sd,
+            s.coefficient,
+            blend,
+        );
+        self.blended_equation = laplacian;
+    }
+
+    /// The constraint's gradient, `(d/S) Σ_k p_k J_ki` ([`Constraint::pressure_gradient`]).
+    fn pressure_gradient(&mut self, _stencil: &Stencil<'_, D>, _kernel: &KernelConstants, pressure: &[f64], out: &mut [SVector<f64, D>]) {
+        self.constraint.pressure_gradient(pressure, out);
     }
 }
 

@@ -1,0 +1,380 @@
+//! The phases of the semi-implicit step, in the order of the paper's Fig. 2: predict (explicit
+//! step, eqs. 10–11), neighbour search at r*, collide, number density and free surface (eqs. 9,
+//! 13), pressure (eq. 12: source, assembly, solve), correct (eq. 11 with the pressure force, eq. 5),
+//! shift; after the health check, the open boundaries.
+//!
+//! Each phase reads and writes the simulation's grouped state; a phase that can fail returns the
+//! particle and cause.
+
+use super::{Simulation, stencil_of};
+use crate::boundaries::free_surface::detect_free_surface;
+use crate::boundaries::open::Inflow;
+use crate::effects::collision::velocity_after_collision;
+use crate::effects::porous::{assign_media, temporary_velocity};
+use crate::effects::shifting::{MAX_SHIFT, shift};
+use crate::effects::viscous_acceleration;
+use crate::error::Cause;
+use crate::kernel::weight;
+use crate::particles::Kind;
+use crate::pressure::scheme::System;
+use crate::pressure::solver::solve_with;
+use crate::pressure::source::SourceCoefficients;
+use crate::pressure::{NO_ROW, PorousPressure};
+use nalgebra::SVector;
+use std::time::Instant;
+
+/// A phase's outcome: the particle and cause of a failure.
+pub(super) type PhaseResult = std::result::Result<(), (usize, Cause)>;
+
+impl<const D: usize> Simulation<D> {
+    /// The step of Fig. 2, phase by phase; returns the particle and cause if it cannot go on.
+    /// `parallel`: the loops run in parallel (on the pool this is called in).
+    pub(super) fn run_phases(&mut self, parallel: bool) -> PhaseResult {
+        self.fit_work_arrays();
+        self.predict(parallel)?;
+        self.find_neighbors(parallel);
+        self.collide(parallel);
+        self.number_density_and_free_surface(parallel);
+        self.pressure(parallel)?;
+        let t = Instant::now();
+        self.correct(parallel);
+        self.shift(parallel);
+        self.timers.phases.correction += t.elapsed();
+        Ok(())
+    }
+
+    /// Resizes the work arrays to the particle count (it changes with open boundaries).
+    fn fit_work_arrays(&mut self) {
+        let n = self.particles.len();
+        self.buffers.fit(n);
+        if self.effects.porous {
+            // walls and inflow particles keep nΔt/C_r of their medium (no drag: they do not move)
+            self.porous.correction_step.resize(n, 0.0);
+        }
+    }
+
+    /// Predict, eqs. (10)–(11): the temporary velocity and position
+    /// `u* = u + (nΔt/C_r)((ν/n)∇²u − a g u − b g u|u| + g + f)`, `r* = r + Δt u*` (in free water
+    /// n = C_r = 1, a = b = 0; the resistance explicit as in eq. 10 or semi-implicit,
+    /// [`temporary_velocity`]), with the local medium of every particle and the neighbour list of
+    /// the last step's r* — searched again first if a particle moved more than half the skin.
+    /// Fails on a non-finite position (a runaway step), before the search would see it.
+    fn predict(&mut self, parallel: bool) -> PhaseResult {
+        let dt = self.params.dt;
+        let l0 = self.spacing;
+        let t = Instant::now();
+        let smoothing = self.effects.porous && self.params.porosity_smoothing;
+        if (self.effects.viscosity || smoothing) && !self.neighbors_valid() {
+            self.build_neighbors(parallel);
+            self.counters.extra_neighbor_searches += 1;
+        }
+        self.timers.phases.neighbors += t.elapsed();
+        let t = Instant::now();
+        if self.effects.porous {
+            let t = Instant::now();
+            let porous = &mut self.porous;
+            assign_media(&self.particles.position, &porous.zones, &mut self.particles.medium);
+            let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+            let re = self.kernel_density.re;
+            let smoothing = smoothing.then(|| (re, weight(l0, re)));
+            porous.local.update(&stencil, &porous.media, &self.particles.medium, smoothing);
+            for i in 0..porous.correction_step.len() {
+                porous.correction_step[i] = porous.local.factor(i) * dt;
+            }
+            self.timers.effects.porous += t.elapsed();
+        }
+        if self.effects.viscosity {
+            let t = Instant::now();
+            let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+            viscous_acceleration(
+                &stencil,
+                &self.kernel_laplacian,
+                &self.particles.velocity,
+                self.params.viscosity,
+                &mut self.buffers.acceleration,
+            );
+            self.timers.effects.viscosity += t.elapsed();
+        }
+        let body = self.params.gravity + self.params.body_force;
+        let g = self.params.resistance_gravity;
+        let (local, correction_step) = (&self.porous.local, &mut self.porous.correction_step);
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.kind[i].moves() {
+                let viscous = if self.effects.viscosity { self.buffers.acceleration[i] } else { SVector::zeros() };
+                p.velocity[i] = if self.effects.porous {
+                    let (n, a, b) = (local.porosity[i], local.a[i], local.b[i]);
+                    let drag = g * (a + b * p.velocity[i].norm());
+                    let (u, h) =
+                        temporary_velocity(&p.velocity[i], local.factor(i), dt, &(viscous / n + body), drag, self.params.resistance);
+                    correction_step[i] = h;
+                    u
+                } else {
+                    p.velocity[i] + (viscous + body) * dt
+                };
+                p.position[i] += p.velocity[i] * dt;
+                self.domain.wrap(&mut p.position[i]);
+            }
+        }
+        self.timers.phases.explicit += t.elapsed();
+
+        // a runaway step (Δt far too large) can fling particles to infinity: stop before the search
+        if let Some(i) = (0..self.particles.len()).find(|&i| self.particles.position[i].iter().any(|v| !v.is_finite())) {
+            return Err((i, Cause::NonFinite { quantity: "position" }));
+        }
+        Ok(())
+    }
+
+    /// The neighbour search at r*: one per step serves the collision, the number density, the
+    /// pressure equation and the pressure force (and the next step's viscous term, thanks to the
+    /// skin).
+    fn find_neighbors(&mut self, parallel: bool) {
+        let t = Instant::now();
+        self.build_neighbors(parallel);
+        self.timers.phases.neighbors += t.elapsed();
+    }
+
+    /// Collide (MPS-Basic's collision model, [`velocity_after_collision`]): fluid particles closer
+    /// than the collision distance that approach each other, or a wall, lose the normal part of
+    /// their approach velocity inelastically; the position follows the change of velocity.
+    fn collide(&mut self, parallel: bool) {
+        let t = Instant::now();
+        if let Some(c) = self.params.collision {
+            let t = Instant::now();
+            let (dt, l0) = (self.params.dt, self.spacing);
+            let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+            let work = &mut self.buffers.work;
+            velocity_after_collision(
+                &stencil,
+                &self.particles.velocity,
+                c.distance_ratio * l0,
+                c.wall_distance_ratio * l0,
+                c.restitution,
+                work,
+            );
+            let p = &mut self.particles;
+            for i in 0..p.len() {
+                if p.kind[i].moves() {
+                    p.position[i] += (work[i] - p.velocity[i]) * dt;
+                    p.velocity[i] = work[i];
+                    self.domain.wrap(&mut p.position[i]);
+                }
+            }
+            self.timers.effects.collision += t.elapsed();
+        }
+        self.timers.phases.explicit += t.elapsed();
+    }
+
+    /// The number density n* at r*, eq. (9), and the free surface, eq. (13): particles that carry
+    /// pressure with `n* < β n0` get `p = 0`.
+    fn number_density_and_free_surface(&mut self, parallel: bool) {
+        let t = Instant::now();
+        let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+        stencil.number_density(&self.kernel_density, &mut self.buffers.number_density);
+        if self.effects.free_surface {
+            let b = &mut self.buffers;
+            detect_free_surface(
+                &b.number_density,
+                &self.particles.kind,
+                self.params.surface_threshold,
+                self.kernel_density.n0,
+                &mut b.on_surface,
+            );
+        }
+        self.timers.phases.assembly += t.elapsed();
+    }
+
+    /// The pressure, eq. (12), through the pressure model: what it builds at r* (the constraint's
+    /// Jacobian), the right-hand side ([`crate::pressure::source`], with eq. 12's porous `C_r/n`
+    /// where the model takes the local source), the Dirichlet conditions (free surface p = 0,
+    /// inflow particles their given pressure), the assembly (the medium's `h/Δt` as the
+    /// coefficient in divergence form), then the preconditioned CG solve, warm-started from the
+    /// last pressure. Stores `p^{k+1}` (negative pressures clipped when asked; 0 off the system
+    /// but at inflow particles). Fails if the solver does.
+    fn pressure(&mut self, parallel: bool) -> PhaseResult {
+        let t = Instant::now();
+        let dt = self.params.dt;
+        let rho = self.params.density;
+        let l0 = self.spacing;
+        let coefficients = SourceCoefficients::new(self.params.source_term, self.params.relaxation, rho, dt);
+        let porous_pressure = self.effects.porous.then(|| self.pressure_model.porous_pressure());
+        {
+            let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+            let b = &mut self.buffers;
+            let rate = coefficients.needs_rate().then_some(&mut b.divergence[..]);
+            self.pressure_model.prepare(&stencil, &self.kernel_density, &b.number_density, &self.particles.velocity, rate);
+            let local = (porous_pressure == Some(PorousPressure::LocalSource)).then_some(&self.porous.correction_step[..]);
+            self.pressure_model.source(&coefficients, &b.number_density, self.kernel_density.n0, &b.divergence, local, &mut b.source);
+        }
+        self.buffers.given.clone_from(&self.buffers.on_surface);
+        if let Some(Inflow::Buffer(b)) = self.open.inflow {
+            // inflow particles: given hydrostatic pressure (a Dirichlet condition)
+            b.give_pressure(&mut self.particles, rho, self.params.gravity.norm(), l0, &mut self.buffers.given);
+        }
+        let mut equation = std::mem::take(&mut self.buffers.equation);
+        {
+            // h/Δt per particle: the coefficient of the divergence form (and of the constraint
+            // model's J H Jᵀ) in porous scenes
+            let divergence_form = porous_pressure == Some(PorousPressure::HarmonicMean);
+            let b = &mut self.buffers;
+            if divergence_form {
+                b.coefficient.clear();
+                b.coefficient.extend(self.porous.correction_step.iter().map(|h| h / dt));
+            }
+            let system = System {
+                stencil: stencil_of(&self.particles, &self.domain, &self.neighbors, parallel),
+                kernel: &self.kernel_laplacian,
+                given: &b.given,
+                given_pressure: matches!(self.open.inflow, Some(Inflow::Buffer(_))).then_some(&self.particles.pressure[..]),
+                source: &b.source,
+                diagonal_shift: rho * self.params.compressibility / (dt * dt),
+                coefficient: divergence_form.then_some(&b.coefficient[..]),
+            };
+            self.pressure_model.assemble(&mut equation, &system);
+        }
+        self.timers.phases.assembly += t.elapsed();
+
+        // solve by preconditioned CG, warm-started from the last pressure
+        let t = Instant::now();
+        let x = &mut self.buffers.unknowns;
+        x.clear();
+        x.extend(equation.particle_of.iter().map(|&i| self.particles.pressure[i as usize]));
+        let result = solve_with(&mut self.buffers.solver_workspace, &equation.matrix, &equation.rhs, x, &self.params.solver, parallel);
+        match result {
+            Ok(stats) => {
+                self.counters.last_solve = stats;
+                self.counters.cg_iterations += stats.iterations as u64;
+            }
+            Err(reason) => {
+                // the solver names no row: report the first unknown's particle
+                let worst = equation.particle_of.first().copied().unwrap_or(0) as usize;
+                self.buffers.equation = equation;
+                self.timers.phases.solve += t.elapsed();
+                return Err((worst, Cause::Solver { reason }));
+            }
+        }
+        let clip = self.params.clip_negative_pressure;
+        let x = &self.buffers.unknowns;
+        for (i, p) in self.particles.pressure.iter_mut().enumerate() {
+            let row = equation.row_of[i];
+            *p = if row == NO_ROW {
+                if self.particles.kind[i] == Kind::Inflow { *p } else { 0.0 }
+            } else if clip {
+                x[row as usize].max(0.0)
+            } else {
+                x[row as usize]
+            };
+        }
+        self.buffers.equation = equation; // its storage serves the next step's assembly
+        self.timers.phases.solve += t.elapsed();
+        Ok(())
+    }
+
+    /// Correct, eq. (11) with the pressure force of the model (eq. 5's gradient, or the
+    /// constraint's): `u^{k+1} = u* − (h/ρ) ∇p^{k+1}`, `r^{k+1} = r* + (u^{k+1} − u*) Δt`, with
+    /// `h = Δt` in free water and `h = nΔt/C_r` (over `1 + drag` when semi-implicit) in a medium.
+    fn correct(&mut self, parallel: bool) {
+        let dt = self.params.dt;
+        let rho = self.params.density;
+        let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+        let work = &mut self.buffers.work;
+        self.pressure_model.pressure_gradient(&stencil, &self.kernel_density, &self.particles.pressure, work);
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.kind[i].moves() {
+                let h = if self.effects.porous { self.porous.correction_step[i] } else { dt };
+                let du = work[i] * (-h / rho);
+                p.velocity[i] += du;
+                p.position[i] += du * dt;
+                self.domain.wrap(&mut p.position[i]);
+            }
+        }
+    }
+
+    /// Shift (Lind et al. 2012, [`shift`]): each fluid particle not at or next to the free surface
+    /// moves down its concentration gradient, by at most [`MAX_SHIFT`] l0.
+    fn shift(&mut self, parallel: bool) {
+        if !self.effects.shifting {
+            return;
+        }
+        let t = Instant::now();
+        let b = &mut self.buffers;
+        // particles next to the free surface are not shifted
+        b.near_surface.clone_from(&b.on_surface);
+        for i in 0..b.on_surface.len() {
+            if b.on_surface[i] {
+                for &j in self.neighbors.of(i) {
+                    b.near_surface[j as usize] = true;
+                }
+            }
+        }
+        let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
+        let (dt, l0) = (self.params.dt, self.spacing);
+        shift(
+            &stencil,
+            &self.kernel_density,
+            &self.particles.velocity,
+            &b.near_surface,
+            self.params.shifting,
+            dt,
+            l0,
+            MAX_SHIFT,
+            &mut b.work,
+        );
+        let p = &mut self.particles;
+        for i in 0..p.len() {
+            if p.kind[i].moves() {
+                p.position[i] += b.work[i];
+                self.domain.wrap(&mut p.position[i]);
+            }
+        }
+        self.timers.effects.shifting += t.elapsed();
+    }
+
+    /// Open boundaries, after a step that passed its health check: the outflow removes the water
+    /// that passed it, the inflow tops its reservoir up or moves its buffer (particles that
+    /// crossed the face become fluid). Changed particle indices make the neighbour list stale.
+    pub(super) fn open_boundaries(&mut self) {
+        let t = Instant::now();
+        let o = &mut self.open;
+        let before = (o.removed, o.generated, o.absorbed);
+        if let Some(outflow) = o.outflow {
+            o.removed += outflow.remove(&mut self.particles) as u64;
+        }
+        match o.inflow {
+            Some(Inflow::Reservoir(r)) => o.generated += r.top_up(&mut self.particles, &o.generation_points, self.spacing) as u64,
+            Some(Inflow::Buffer(b)) => {
+                let done = b.update(&mut self.particles, self.params.dt, self.spacing);
+                o.generated += done.entered as u64;
+                o.absorbed += done.absorbed as u64;
+            }
+            None => {}
+        }
+        if before != (o.removed, o.generated, o.absorbed) {
+            self.build_position.clear(); // indices changed: the neighbour list is stale
+        }
+        if self.effects.inflow || self.effects.outflow {
+            self.timers.effects.open_boundaries += t.elapsed();
+        }
+    }
+
+    /// Whether the neighbour list still holds every pair within the effective radii: true while no
+    /// particle moved more than half the skin since it was built.
+    fn neighbors_valid(&self) -> bool {
+        let p = &self.particles;
+        if self.build_position.len() != p.len() {
+            return false;
+        }
+        let limit = (0.5 * self.params.neighbor_skin * self.spacing).powi(2);
+        (0..p.len()).all(|i| {
+            !(p.kind[i].moves() || p.kind[i] == Kind::Inflow)
+                || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit
+        })
+    }
+
+    fn build_neighbors(&mut self, parallel: bool) {
+        let radius = self.neighbor_radius();
+        self.neighbors.build(&self.particles.position, &self.domain, radius, parallel);
+        self.build_position.clone_from(&self.particles.position);
+    }
+}
