@@ -54,3 +54,90 @@ pub fn check<const D: usize>(
     }
     penetrated_solid(&particles.position, &particles.kind, solids, 0.25 * spacing).map(|(i, solid)| (i, Cause::ThroughWall { solid }))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::particles::Kind;
+    use nalgebra::Vector2;
+
+    const L0: f64 = 0.01;
+    const LIMITS: HealthLimits = HealthLimits { speed_limit: 2.0, max_courant: 1.0 };
+
+    /// Three fluid particles at rest in a box 1 m wide, periodic along x, a solid (a wall block)
+    /// in its lower left corner, and one wall particle (which the check skips).
+    fn healthy() -> (Particles<2>, Domain<2>, Vec<Aabb<2>>) {
+        let position = vec![Vector2::new(0.5, 0.5), Vector2::new(0.6, 0.5), Vector2::new(0.7, 0.5), Vector2::new(0.05, 0.05)];
+        let n = position.len();
+        let particles = Particles {
+            position,
+            velocity: vec![Vector2::zeros(); n],
+            pressure: vec![0.0; n],
+            kind: vec![Kind::Fluid, Kind::Fluid, Kind::Fluid, Kind::Wall],
+            medium: vec![0; n],
+        };
+        let domain = Domain::new(Aabb::new(Vector2::zeros(), Vector2::new(1.0, 1.0)), [true, false]);
+        let solids = vec![Aabb::new(Vector2::zeros(), Vector2::new(0.1, 0.1))];
+        (particles, domain, solids)
+    }
+
+    #[test]
+    fn a_healthy_step_passes() {
+        let (mut p, domain, solids) = healthy();
+        let before = p.position.clone();
+        p.velocity[1] = Vector2::new(1.9, 0.0); // below the speed limit
+        p.position[1][0] += 0.9 * L0; // below one spacing
+        p.position[3] = Vector2::new(5.0, f64::NAN); // a wall particle is not checked
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS), None);
+        // beyond the bounds of the periodic axis (not yet wrapped) is not out of the domain
+        p.position[2][0] = 1.002;
+        let before = p.position.clone();
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS), None);
+    }
+
+    /// Each cause, raised by particle 1 (particle 0 before it is healthy), with the values it
+    /// names. `moved`: the step started from the healthy positions; otherwise from the spoiled
+    /// ones (no displacement), so that the check gets past the Courant number to the later causes.
+    #[test]
+    fn each_cause_is_raised_by_its_own_case() {
+        type Case = (&'static str, fn(&mut Particles<2>), bool, Cause);
+        let cases: [Case; 7] = [
+            ("NaN position", |p| p.position[1][1] = f64::NAN, false, Cause::NonFinite { quantity: "position" }),
+            ("infinite velocity", |p| p.velocity[1][0] = f64::INFINITY, false, Cause::NonFinite { quantity: "velocity" }),
+            ("NaN pressure", |p| p.pressure[1] = f64::NAN, false, Cause::NonFinite { quantity: "pressure" }),
+            ("too fast", |p| p.velocity[1] = Vector2::new(0.0, -2.5), false, Cause::TooFast { speed: 2.5, limit: 2.0 }),
+            ("Courant", |p| p.position[1][1] = 0.5 + 1.5 * L0, true, Cause::CourantExceeded { courant: 1.5, limit: 1.0 }),
+            ("out of the domain", |p| p.position[1] = Vector2::new(0.6, 1.25), false, Cause::OutOfDomain { axis: 1, coordinate: 1.25 }),
+            ("through a wall", |p| p.position[1] = Vector2::new(0.05, 0.05), false, Cause::ThroughWall { solid: 0 }),
+        ];
+        for (name, spoil, moved, expected) in cases {
+            let (mut p, domain, solids) = healthy();
+            let start = p.position.clone();
+            spoil(&mut p);
+            let before = if moved { start } else { p.position.clone() };
+            let found = check(&p, &before, &domain, &solids, L0, &LIMITS);
+            if let (Some((1, Cause::CourantExceeded { courant, limit })), Cause::CourantExceeded { courant: c, limit: l }) =
+                (&found, &expected)
+            {
+                // 0.515 − 0.5 is 1.5 l0 to rounding only
+                assert!((courant - c).abs() < 1e-12 && limit == l, "{name}: {found:?}");
+            } else {
+                assert_eq!(found, Some((1, expected)), "{name}");
+            }
+        }
+    }
+
+    /// A particle that crossed into a solid by less than a quarter spacing (a wall particle's
+    /// neighbourhood) passes; deeper, it is caught.
+    #[test]
+    fn the_wall_check_allows_a_quarter_spacing() {
+        let (mut p, _, _) = healthy();
+        p.position[1] = Vector2::new(0.05, 0.1 - 0.2 * L0);
+        let (before, domain, solids) = healthy();
+        let moved = [before.position[0], p.position[1], before.position[2], before.position[3]];
+        // from a start next to the solid, so that only the wall check can fail
+        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), None);
+        p.position[1][1] = 0.1 - 0.3 * L0;
+        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), Some((1, Cause::ThroughWall { solid: 0 })));
+    }
+}

@@ -253,3 +253,97 @@ impl<const D: usize> Parameters<D> {
         Ok(())
     }
 }
+
+#[cfg(test)]
+mod validate_tests {
+    use super::*;
+
+    type Spoil = fn(&mut Parameters<2>);
+
+    /// One row per rule of [`Parameters::validate`]: what is spoiled, and the name the error must
+    /// carry. Every row starts from the default, which is valid.
+    const RULES: &[(&str, Spoil)] = &[
+        ("dt", |p| p.dt = 0.0),
+        ("dt", |p| p.dt = f64::NAN),
+        ("density", |p| p.density = -1000.0),
+        ("viscosity", |p| p.viscosity = -1e-6),
+        ("gravity", |p| p.gravity[0] = f64::NAN),
+        ("body_force", |p| p.body_force[1] = f64::INFINITY),
+        ("number_density_radius", |p| p.number_density_radius = 0.9),
+        ("laplacian_radius", |p| p.laplacian_radius = 6.5),
+        ("surface_threshold", |p| p.surface_threshold = 1.0),
+        ("relaxation", |p| p.relaxation = 0.0),
+        ("compressibility", |p| p.compressibility = -1e-9),
+        ("resistance_gravity", |p| p.resistance_gravity = 0.0),
+        ("courant", |p| p.courant = 1.5),
+        ("shifting", |p| p.shifting = 101.0),
+        ("mixed_source_weight", |p| p.source_term = SourceTerm::Mixed { weight: 1.5 }),
+        ("laplacian_blend", |p| p.use_constraint_pressure(0.0)),
+        ("gradient_correction", |p| {
+            p.use_constraint_pressure(0.3);
+            p.gradient_correction = true;
+        }),
+        ("collision_distance", |p| p.collision = Some(Collision { distance_ratio: 1.0, ..Collision::default() })),
+        ("wall_collision_distance", |p| p.collision = Some(Collision { wall_distance_ratio: 0.0, ..Collision::default() })),
+        ("restitution", |p| p.collision = Some(Collision { restitution: 1.2, ..Collision::default() })),
+        ("cg_tolerance", |p| p.solver.rel_tolerance = 1.0),
+        ("cg_kernel", |p| {
+            p.solver.preconditioner = Preconditioner::TwoLevel;
+            p.solver.kernel = CgKernel::Faer;
+        }),
+        ("cg_max_iterations", |p| p.solver.max_iterations = 0),
+        ("cg_max_iterations", |p| p.solver.max_iterations = MAX_CG_ITERATIONS + 1),
+        ("speed_limit", |p| p.health.speed_limit = -1.0),
+        ("max_courant", |p| p.health.max_courant = 0.0),
+        ("threads", |p| p.threads = MAX_THREADS + 1),
+        ("neighbor_skin", |p| p.neighbor_skin = 2.5),
+    ];
+
+    #[test]
+    fn the_presets_are_valid() {
+        for p in [Parameters::<2>::standard(1e-3), Parameters::mps_basic(1e-3), Parameters::paper(1e-3)] {
+            p.validate().unwrap();
+        }
+        let mut c = Parameters::<3>::standard(1e-3);
+        c.use_constraint_pressure(DEFAULT_BLEND);
+        c.validate().unwrap();
+    }
+
+    const DEFAULT_BLEND: f64 = crate::pressure::DEFAULT_LAPLACIAN_BLEND;
+
+    #[test]
+    fn each_rule_names_its_parameter() {
+        for (row, (name, spoil)) in RULES.iter().enumerate() {
+            let mut p = Parameters::<2>::standard(1e-3);
+            spoil(&mut p);
+            match p.validate() {
+                Err(MpsError::InvalidParameter { name: n, .. }) => assert_eq!(n, *name, "row {row}"),
+                other => panic!("row {row} ({name}): expected an error naming {name}, got {other:?}"),
+            }
+        }
+    }
+
+    /// The bounds themselves are allowed where the rule says so (closed ends).
+    #[test]
+    fn the_closed_ends_of_the_ranges_are_allowed() {
+        let allowed: &[Spoil] = &[
+            |p| p.viscosity = 0.0,
+            |p| p.number_density_radius = 1.0,
+            |p| p.laplacian_radius = 6.0,
+            |p| p.relaxation = 1.0,
+            |p| p.courant = 1.0,
+            |p| p.shifting = 100.0,
+            |p| p.source_term = SourceTerm::Mixed { weight: 0.0 },
+            |p| p.use_constraint_pressure(1.0),
+            |p| p.collision = Some(Collision { restitution: 1.0, ..Collision::default() }),
+            |p| p.solver.max_iterations = MAX_CG_ITERATIONS,
+            |p| p.threads = MAX_THREADS,
+            |p| p.neighbor_skin = 2.0,
+        ];
+        for (row, spoil) in allowed.iter().enumerate() {
+            let mut p = Parameters::<2>::standard(1e-3);
+            spoil(&mut p);
+            assert!(p.validate().is_ok(), "row {row}: {:?}", p.validate());
+        }
+    }
+}

@@ -41,3 +41,72 @@ pub fn shift<const D: usize>(
         if len > max { dr * (max / len) } else { dr }
     });
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::domain::{Aabb, Domain};
+    use crate::neighbors::NeighborList;
+    use crate::particles::Kind;
+    use nalgebra::Vector2;
+
+    const L0: f64 = 0.01;
+    const DT: f64 = 1e-3;
+
+    /// The shifts of the fluid particles at `x` (periodic box of `n` × `n` spacings), each moving at
+    /// `u`, with Lind et al.'s A = 2 and the number-density radius 2.1 l0.
+    fn shifts(x: &[Vector2<f64>], n: usize, u: Vector2<f64>, near_surface: &[bool]) -> Vec<Vector2<f64>> {
+        let side = n as f64 * L0;
+        let domain = Domain::new(Aabb::new(Vector2::zeros(), Vector2::new(side, side)), [true, true]);
+        let kernel = KernelConstants::from_lattice(2, L0, 2.1 * L0);
+        let mut list = NeighborList::default();
+        list.build(x, &domain, kernel.re, false);
+        let kinds = vec![Kind::Fluid; x.len()];
+        let stencil = Stencil { positions: x, kinds: &kinds, domain: &domain, neighbors: &list, parallel: false };
+        let velocity = vec![u; x.len()];
+        let mut out = vec![Vector2::zeros(); x.len()];
+        shift(&stencil, &kernel, &velocity, near_surface, 2.0, DT, L0, MAX_SHIFT, &mut out);
+        out
+    }
+
+    fn lattice(n: usize) -> Vec<Vector2<f64>> {
+        (0..n * n).map(|k| Vector2::new((k % n) as f64 * L0, (k / n) as f64 * L0)).collect()
+    }
+
+    /// On a full regular lattice (periodic: no surface anywhere) the concentration gradient
+    /// vanishes, so no particle is shifted, however fast it moves. The pair terms cancel only to
+    /// rounding (the lattice's coordinates are not exact in binary): the bound 1e-12 l0 is ten
+    /// orders of magnitude below the shift of one neighbour moved by 0.05 l0 (next test).
+    #[test]
+    fn a_full_lattice_is_not_shifted() {
+        let n = 12;
+        let x = lattice(n);
+        let out = shifts(&x, n, Vector2::new(3.0, -2.0), &vec![false; x.len()]);
+        for (i, dr) in out.iter().enumerate() {
+            assert!(dr.norm() <= 1e-12 * L0, "particle {i} shifted by {dr:?}");
+        }
+    }
+
+    /// A particle pushed towards its right neighbour is shifted back, away from the crowding;
+    /// slow, it moves by `−A l0 |u| Δt ∇C` below the cap; fast, by exactly the cap
+    /// [`MAX_SHIFT`] l0, in the same direction. Particles marked as near the surface stay.
+    #[test]
+    fn a_crowded_particle_moves_away_and_its_shift_is_capped() {
+        let n = 12;
+        let mut x = lattice(n);
+        let i = 5 * n + 5;
+        x[i][0] += 0.05 * L0;
+        let slow = shifts(&x, n, Vector2::new(0.1, 0.0), &vec![false; x.len()]);
+        assert!(slow[i][0] < 0.0, "shifted away from the crowded side: {:?}", slow[i]);
+        assert!(slow[i][1].abs() <= 1e-9 * slow[i][0].abs());
+        assert!(slow[i].norm() < MAX_SHIFT * L0 && slow[i].norm() > 1e-6 * L0, "{:?}", slow[i]);
+        // ten thousand times faster: the uncapped shift would be 1e4 times the slow one
+        let fast = shifts(&x, n, Vector2::new(1e3, 0.0), &vec![false; x.len()]);
+        assert!(1e4 * slow[i].norm() > MAX_SHIFT * L0, "the case reaches the cap");
+        assert!((fast[i].norm() - MAX_SHIFT * L0).abs() <= 1e-15 * L0, "capped at 0.1 l0: {}", fast[i].norm() / L0);
+        assert!((fast[i].normalize() - slow[i].normalize()).norm() <= 1e-12, "same direction");
+        let mut near = vec![false; x.len()];
+        near[i] = true;
+        assert_eq!(shifts(&x, n, Vector2::new(1e3, 0.0), &near)[i], Vector2::zeros(), "near the surface: not shifted");
+    }
+}

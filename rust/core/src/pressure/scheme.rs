@@ -83,3 +83,23 @@ pub fn scheme_for<const D: usize>(params: &Parameters<D>) -> Box<dyn PressureSch
         PressureModel::Constraint { laplacian_blend, weight } => Box::new(ConstraintModel::new(laplacian_blend, weight)),
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The parameters choose the model once: eq. (12)'s by default (with the porous form of the
+    /// parameters), the constraint's (always in divergence form) when asked.
+    #[test]
+    fn the_parameters_choose_the_model() {
+        let mut p = Parameters::<2>::mps_basic(1e-3);
+        let m = scheme_for(&p);
+        assert_eq!((m.name(), m.porous_pressure()), ("laplacian", PorousPressure::LocalSource));
+        p.porous_pressure = PorousPressure::HarmonicMean;
+        assert_eq!(scheme_for(&p).porous_pressure(), PorousPressure::HarmonicMean);
+        p.porous_pressure = PorousPressure::LocalSource;
+        p.use_constraint_pressure(0.3);
+        let m = scheme_for(&p);
+        assert_eq!((m.name(), m.porous_pressure()), ("constraint", PorousPressure::HarmonicMean));
+    }
+}
