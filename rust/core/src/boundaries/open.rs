@@ -82,10 +82,11 @@ impl InflowBuffer {
         spacing: f64,
         given: &mut [bool],
     ) {
-        for i in 0..particles.len() {
-            if particles.kind[i] == Kind::Inflow {
-                particles.pressure[i] = self.pressure(particles.position[i][D - 1], density, gravity, spacing);
-                given[i] = true;
+        let p = &mut *particles;
+        for (((x, k), pressure), given) in p.position.iter().zip(&p.kind).zip(p.pressure.iter_mut()).zip(given.iter_mut()) {
+            if *k == Kind::Inflow {
+                *pressure = self.pressure(x[D - 1], density, gravity, spacing);
+                *given = true;
             }
         }
     }
