@@ -72,6 +72,25 @@ impl InflowBuffer {
         if z > self.level - spacing { 0.0 } else { density * gravity * (self.level - z) }
     }
 
+    /// The Dirichlet rows of the pressure equation: every inflow particle gets its given pressure
+    /// ([`InflowBuffer::pressure`]) and is marked in `given` (no unknown).
+    pub fn give_pressure<const D: usize>(
+        &self,
+        particles: &mut Particles<D>,
+        density: f64,
+        gravity: f64,
+        spacing: f64,
+        given: &mut [bool],
+    ) {
+        let p = &mut *particles;
+        for (((x, k), pressure), given) in p.position.iter().zip(&p.kind).zip(p.pressure.iter_mut()).zip(given.iter_mut()) {
+            if *k == Kind::Inflow {
+                *pressure = self.pressure(x[D - 1], density, gravity, spacing);
+                *given = true;
+            }
+        }
+    }
+
     /// Signed distance behind the face (> 0 inside the buffer, < 0 in the domain).
     fn behind<const D: usize>(&self, x: &SVector<f64, D>) -> f64 {
         (x[self.axis] - self.face) * self.side
