@@ -15,6 +15,7 @@ use mpsflow_core::domain::Domain;
 use mpsflow_core::kernel::KernelConstants;
 use mpsflow_core::neighbors::NeighborList;
 use mpsflow_core::operators::Stencil;
+use mpsflow_core::parameters::Parallel;
 use mpsflow_core::pressure::ic0::IncompleteCholesky;
 use mpsflow_core::pressure::solver::{CgKernel, Preconditioner, SolverOptions, Workspace, solve, solve_with};
 use mpsflow_core::pressure::{PressureEquation, assemble};
@@ -145,7 +146,13 @@ fn step(c: &mut Criterion) {
     group.sample_size(10).measurement_time(Duration::from_secs(5));
     group.bench_function("dam_break_2d_10_steps", |b| {
         b.iter_batched(
-            || Simulation::new(dam_break_2d(L0_2D, 4), Parameters { threads: 1, ..Parameters::standard(dt) }).expect("valid"),
+            || {
+                Simulation::new(
+                    dam_break_2d(L0_2D, 4),
+                    Parameters { parallel: Parallel { threads: 1, ..Parallel::default() }, ..Parameters::standard(dt) },
+                )
+                .expect("valid")
+            },
             |mut sim| {
                 sim.advance(10).expect("stable");
                 black_box(sim.cg_iterations())

@@ -15,6 +15,13 @@ pub struct HealthLimits {
     pub max_courant: f64,
 }
 
+impl Default for HealthLimits {
+    /// The speed limit derived from the scene (0), at most one spacing per step.
+    fn default() -> Self {
+        HealthLimits { speed_limit: 0.0, max_courant: 1.0 }
+    }
+}
+
 /// The first problem found: (particle, cause).
 pub fn check<const D: usize>(
     particles: &Particles<D>,

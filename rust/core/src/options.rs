@@ -322,7 +322,7 @@ macro_rules! bool_option {
 }
 
 macro_rules! vector_option {
-    ($name:literal, $group:literal, $doc:literal, $field:ident) => {
+    ($name:literal, $group:literal, $doc:literal, $($field:ident).+) => {
         OptionSpec {
             name: $name,
             group: $group,
@@ -330,9 +330,9 @@ macro_rules! vector_option {
             allowed: "finite components, one per axis",
             doc: $doc,
             requires: None,
-            get: |p| Some(OptionValue::Vector(p.$field.as_slice().to_vec())),
+            get: |p| Some(OptionValue::Vector(p.$($field).+.as_slice().to_vec())),
             put: |p, v| {
-                p.$field = v.vector($name)?;
+                p.$($field).+ = v.vector($name)?;
                 Ok(())
             },
         }
@@ -361,7 +361,7 @@ const PRECONDITIONERS: &[(&str, &str)] = &[
 
 /// The collision model in `p`, MPS-Basic's where there is none.
 fn collision_or_default<const D: usize>(p: &Parameters<D>) -> Collision {
-    p.collision.unwrap_or_default()
+    p.stabilisation.collision.unwrap_or_default()
 }
 
 impl<const D: usize> Parameters<D> {
@@ -378,36 +378,48 @@ impl<const D: usize> Parameters<D> {
             requires: None,
             get: |_| None,
             put: |p, v| {
-                *p = Parameters::preset(v.text("formulation")?, p.dt).expect("a name of FORMULATIONS");
+                *p = Parameters::preset(v.text("formulation")?, p.time.dt).expect("a name of FORMULATIONS");
                 Ok(())
             },
         },
-        float_option!("density", "fluid", "a finite value > 0", "Water density ρ [kg/m³].", density),
-        float_option!("viscosity", "fluid", "a finite value ≥ 0", "Kinematic viscosity ν [m²/s].", viscosity),
-        vector_option!("gravity", "fluid", "Gravitational acceleration [m/s², one component per axis].", gravity),
-        vector_option!("body_force", "fluid", "Body force per unit mass [m/s²] (drives periodic flows: f = g i).", body_force),
+        float_option!("density", "fluid", "a finite value > 0", "Water density ρ [kg/m³].", fluid.density),
+        float_option!("viscosity", "fluid", "a finite value ≥ 0", "Kinematic viscosity ν [m²/s].", fluid.viscosity),
+        vector_option!("gravity", "fluid", "Gravitational acceleration [m/s², one component per axis].", fluid.gravity),
+        vector_option!("body_force", "fluid", "Body force per unit mass [m/s²] (drives periodic flows: f = g i).", fluid.body_force),
         float_option!(
             "number_density_radius",
             "radii",
             RADIUS,
             "Effective radius of number density and gradient [spacings].",
-            number_density_radius
+            radii.number_density_radius
         ),
         float_option!(
             "laplacian_radius",
             "radii",
             RADIUS,
             "Effective radius of the Laplacian (viscosity, pressure equation) [spacings].",
-            laplacian_radius
+            radii.laplacian_radius
         ),
-        float_option!("surface_threshold", "pressure", "β in (0, 1)", "β of eq. (13): free surface where n* < β n0.", surface_threshold),
-        float_option!("relaxation", "pressure", "a value in (0, 1]", "Relaxation coefficient of eq. (12)'s source term.", relaxation),
+        float_option!(
+            "surface_threshold",
+            "pressure",
+            "β in (0, 1)",
+            "β of eq. (13): free surface where n* < β n0.",
+            pressure.surface_threshold
+        ),
+        float_option!(
+            "relaxation",
+            "pressure",
+            "a value in (0, 1]",
+            "Relaxation coefficient of eq. (12)'s source term.",
+            pressure.relaxation
+        ),
         float_option!(
             "compressibility",
             "pressure",
             "a finite value ≥ 0",
             "Compressibility α [1/Pa], ρα/Δt² on the pressure equation's diagonal.",
-            compressibility
+            pressure.compressibility
         ),
         OptionSpec {
             name: "source_term",
@@ -416,13 +428,13 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Source of the pressure equation: eq. (12)'s number density, or mixed with the velocity divergence.",
             requires: None,
-            get: |p| match p.source_term {
+            get: |p| match p.pressure.source_term {
                 SourceTerm::NumberDensity => name("number_density"),
                 SourceTerm::Mixed { .. } => name("mixed"),
             },
             put: |p, v| {
-                p.source_term = match v.text("source_term")? {
-                    "mixed" => match p.source_term {
+                p.pressure.source_term = match v.text("source_term")? {
+                    "mixed" => match p.pressure.source_term {
                         SourceTerm::Mixed { weight } => SourceTerm::Mixed { weight },
                         SourceTerm::NumberDensity => SourceTerm::Mixed { weight: DEFAULT_MIXED_SOURCE_WEIGHT },
                     },
@@ -438,18 +450,23 @@ impl<const D: usize> Parameters<D> {
             allowed: "a value in [0, 1]",
             doc: "Weight of the density deviation in the mixed source term (ignored with another source term).",
             requires: Some(Requires { option: "source_term", value: "mixed", otherwise: None }),
-            get: |p| match p.source_term {
+            get: |p| match p.pressure.source_term {
                 SourceTerm::Mixed { weight } => Some(OptionValue::Float(weight)),
                 SourceTerm::NumberDensity => None,
             },
             put: |p, v| {
-                if let SourceTerm::Mixed { weight } = &mut p.source_term {
+                if let SourceTerm::Mixed { weight } = &mut p.pressure.source_term {
                     *weight = v.float("mixed_source_weight")?;
                 }
                 Ok(())
             },
         },
-        bool_option!("clip_negative_pressure", "pressure", "Set negative pressures to zero after the solve.", clip_negative_pressure),
+        bool_option!(
+            "clip_negative_pressure",
+            "pressure",
+            "Set negative pressures to zero after the solve.",
+            pressure.clip_negative_pressure
+        ),
         OptionSpec {
             name: "gradient",
             group: "pressure",
@@ -457,9 +474,10 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "φ̂_i of the gradient model, eq. (5): the particle's own pressure or its neighbours' minimum.",
             requires: None,
-            get: |p| name(if p.gradient == GradientReference::Own { "own" } else { "min" }),
+            get: |p| name(if p.pressure.gradient == GradientReference::Own { "own" } else { "min" }),
             put: |p, v| {
-                p.gradient = if v.text("gradient")? == "own" { GradientReference::Own } else { GradientReference::NeighborMinimum };
+                p.pressure.gradient =
+                    if v.text("gradient")? == "own" { GradientReference::Own } else { GradientReference::NeighborMinimum };
                 Ok(())
             },
         },
@@ -467,7 +485,7 @@ impl<const D: usize> Parameters<D> {
             "gradient_correction",
             "pressure",
             "Correct the pressure gradient with the matrix of Khayyer & Gotoh (2011).",
-            gradient_correction
+            pressure.gradient_correction
         ),
         OptionSpec {
             name: "pressure_model",
@@ -479,13 +497,13 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "The pressure equation and force (with 'constraint' the preconditioner is IC(0) unless one is chosen).",
             requires: None,
-            get: |p| match p.pressure_model {
+            get: |p| match p.pressure.pressure_model {
                 PressureModel::Laplacian => name("laplacian"),
                 PressureModel::Constraint { .. } => name("constraint"),
             },
             put: |p, v| {
-                p.pressure_model = match v.text("pressure_model")? {
-                    "constraint" => match p.pressure_model {
+                p.pressure.pressure_model = match v.text("pressure_model")? {
+                    "constraint" => match p.pressure.pressure_model {
                         m @ PressureModel::Constraint { .. } => m,
                         PressureModel::Laplacian => {
                             PressureModel::Constraint { laplacian_blend: DEFAULT_LAPLACIAN_BLEND, weight: Default::default() }
@@ -507,12 +525,12 @@ impl<const D: usize> Parameters<D> {
                 value: "constraint",
                 otherwise: Some("only with pressure_model='constraint' (the Laplacian model has no blend)"),
             }),
-            get: |p| match p.pressure_model {
+            get: |p| match p.pressure.pressure_model {
                 PressureModel::Constraint { laplacian_blend, .. } => Some(OptionValue::Float(laplacian_blend)),
                 PressureModel::Laplacian => None,
             },
             put: |p, v| {
-                if let PressureModel::Constraint { laplacian_blend, .. } = &mut p.pressure_model {
+                if let PressureModel::Constraint { laplacian_blend, .. } = &mut p.pressure.pressure_model {
                     *laplacian_blend = v.float("laplacian_blend")?;
                 }
                 Ok(())
@@ -525,13 +543,13 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Weight of the constraint's number density.",
             requires: Some(Requires { option: "pressure_model", value: "constraint", otherwise: Some(WITH_CONSTRAINT) }),
-            get: |p| match p.pressure_model {
+            get: |p| match p.pressure.pressure_model {
                 PressureModel::Constraint { weight, .. } => name(if weight == ConstraintWeight::Smooth { "smooth" } else { "mps" }),
                 PressureModel::Laplacian => None,
             },
             put: |p, v| {
                 let smooth = v.text("constraint_weight")? == "smooth";
-                if let PressureModel::Constraint { weight, .. } = &mut p.pressure_model {
+                if let PressureModel::Constraint { weight, .. } = &mut p.pressure.pressure_model {
                     *weight = if smooth { ConstraintWeight::Smooth } else { ConstraintWeight::Mps };
                 }
                 Ok(())
@@ -544,9 +562,9 @@ impl<const D: usize> Parameters<D> {
             allowed: "True or False",
             doc: "Collision model between close particles (MPS-Basic).",
             requires: None,
-            get: |p| Some(OptionValue::Bool(p.collision.is_some())),
+            get: |p| Some(OptionValue::Bool(p.stabilisation.collision.is_some())),
             put: |p, v| {
-                p.collision = v.flag("collision")?.then(|| collision_or_default(p));
+                p.stabilisation.collision = v.flag("collision")?.then(|| collision_or_default(p));
                 Ok(())
             },
         },
@@ -557,10 +575,10 @@ impl<const D: usize> Parameters<D> {
             allowed: COLLISION_DISTANCE,
             doc: "Collision distance between fluid particles [spacings].",
             requires: WITH_COLLISION,
-            get: |p| p.collision.map(|c| OptionValue::Float(c.distance_ratio)),
+            get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.distance_ratio)),
             put: |p, v| {
                 let d = v.float("collision_distance")?;
-                p.collision = p.collision.map(|c| Collision { distance_ratio: d, ..c });
+                p.stabilisation.collision = p.stabilisation.collision.map(|c| Collision { distance_ratio: d, ..c });
                 Ok(())
             },
         },
@@ -571,10 +589,10 @@ impl<const D: usize> Parameters<D> {
             allowed: COLLISION_DISTANCE,
             doc: "Collision distance between water and wall particles [spacings].",
             requires: WITH_COLLISION,
-            get: |p| p.collision.map(|c| OptionValue::Float(c.wall_distance_ratio)),
+            get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.wall_distance_ratio)),
             put: |p, v| {
                 let d = v.float("wall_collision_distance")?;
-                p.collision = p.collision.map(|c| Collision { wall_distance_ratio: d, ..c });
+                p.stabilisation.collision = p.stabilisation.collision.map(|c| Collision { wall_distance_ratio: d, ..c });
                 Ok(())
             },
         },
@@ -585,10 +603,10 @@ impl<const D: usize> Parameters<D> {
             allowed: "a value in [0, 1]",
             doc: "Coefficient of restitution of a collision.",
             requires: WITH_COLLISION,
-            get: |p| p.collision.map(|c| OptionValue::Float(c.restitution)),
+            get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.restitution)),
             put: |p, v| {
                 let e = v.float("restitution")?;
-                p.collision = p.collision.map(|c| Collision { restitution: e, ..c });
+                p.stabilisation.collision = p.stabilisation.collision.map(|c| Collision { restitution: e, ..c });
                 Ok(())
             },
         },
@@ -597,7 +615,7 @@ impl<const D: usize> Parameters<D> {
             "stabilisation",
             "a coefficient A in [0, 100] (0: off)",
             "Particle shifting coefficient A of Lind et al. (2012).",
-            shifting
+            stabilisation.shifting
         ),
         OptionSpec {
             name: "preconditioner",
@@ -678,13 +696,13 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Integration of the Forchheimer resistance.",
             requires: None,
-            get: |p| name(if p.resistance == Resistance::Explicit { "explicit" } else { "semi_implicit" }),
+            get: |p| name(if p.porous.resistance == Resistance::Explicit { "explicit" } else { "semi_implicit" }),
             put: |p, v| {
-                p.resistance = if v.text("resistance")? == "explicit" { Resistance::Explicit } else { Resistance::SemiImplicit };
+                p.porous.resistance = if v.text("resistance")? == "explicit" { Resistance::Explicit } else { Resistance::SemiImplicit };
                 Ok(())
             },
         },
-        bool_option!("porosity_smoothing", "porous", "Smooth porosity and resistance over r_e at zone edges.", porosity_smoothing),
+        bool_option!("porosity_smoothing", "porous", "Smooth porosity and resistance over r_e at zone edges.", porous.porosity_smoothing),
         OptionSpec {
             name: "porous_pressure",
             group: "porous",
@@ -692,9 +710,9 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Form of the pressure equation in porous zones.",
             requires: None,
-            get: |p| name(if p.porous_pressure == PorousPressure::HarmonicMean { "harmonic" } else { "local" }),
+            get: |p| name(if p.porous.porous_pressure == PorousPressure::HarmonicMean { "harmonic" } else { "local" }),
             put: |p, v| {
-                p.porous_pressure =
+                p.porous.porous_pressure =
                     if v.text("porous_pressure")? == "harmonic" { PorousPressure::HarmonicMean } else { PorousPressure::LocalSource };
                 Ok(())
             },
@@ -704,7 +722,7 @@ impl<const D: usize> Parameters<D> {
             "porous",
             "a finite value > 0",
             "g in the resistance terms a g u + b g u|u| [m/s²].",
-            resistance_gravity
+            porous.resistance_gravity
         ),
         float_option!(
             "speed_limit",
@@ -725,28 +743,28 @@ impl<const D: usize> Parameters<D> {
             "parallel",
             "a value in spacings within [0, 2]",
             "Extra radius of the neighbour lists [spacings].",
-            neighbor_skin
+            parallel.neighbor_skin
         ),
         count_option!(
             "threads",
             "parallel",
             "a number of worker threads from 0 (all cores) to 1024",
             "Worker threads (0: all cores).",
-            threads
+            parallel.threads
         ),
         count_option!(
             "parallel_threshold",
             "parallel",
             "an integer ≥ 0",
             "Loops run in parallel only above this particle count.",
-            parallel_threshold
+            parallel.parallel_threshold
         ),
         float_option!(
             "courant",
             "time",
             "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt",
             "Adaptive time step's Courant number C (0: Δt fixed).",
-            courant
+            time.courant
         ),
     ];
 
@@ -754,7 +772,7 @@ impl<const D: usize> Parameters<D> {
     pub const RULES: &'static [CrossRule<D>] = &[CrossRule {
         doc: "pressure_model='constraint' makes the preconditioner IC(0) (MIC(0) breaks down on its matrix) unless preconditioner or mic_omega is given",
         apply: |p, given| {
-            if matches!(p.pressure_model, PressureModel::Constraint { .. })
+            if matches!(p.pressure.pressure_model, PressureModel::Constraint { .. })
                 && given.contains(&"pressure_model")
                 && !given.contains(&"preconditioner")
                 && !given.contains(&"mic_omega")
@@ -810,7 +828,7 @@ impl<const D: usize> Parameters<D> {
     /// The parameters as options: `dt`, then every option in use, in the order of
     /// [`Parameters::OPTIONS`] (what `mpsflow.Simulation.parameters` returns).
     pub fn to_options(&self) -> Vec<(&'static str, OptionValue)> {
-        let mut out = vec![("dt", OptionValue::Float(self.dt))];
+        let mut out = vec![("dt", OptionValue::Float(self.time.dt))];
         out.extend(Self::OPTIONS.iter().filter_map(|o| o.get(self).map(|v| (o.name, v))));
         out
     }
@@ -897,11 +915,11 @@ mod tests {
     #[test]
     fn the_preset_comes_first_then_the_overrides_in_the_schemas_order() {
         let a = opts(&[("laplacian_radius", OptionValue::Float(2.5)), ("formulation", text("paper"))]).unwrap();
-        assert_eq!(a.laplacian_radius, 2.5);
-        assert_eq!(a.relaxation, 1.0);
+        assert_eq!(a.radii.laplacian_radius, 2.5);
+        assert_eq!(a.pressure.relaxation, 1.0);
         // the weight given before its source term still applies
         let b = opts(&[("mixed_source_weight", OptionValue::Float(0.2)), ("source_term", text("mixed"))]).unwrap();
-        assert_eq!(b.source_term, SourceTerm::Mixed { weight: 0.2 });
+        assert_eq!(b.pressure.source_term, SourceTerm::Mixed { weight: 0.2 });
         let c = opts(&[("preconditioner", text("ic0")), ("mic_omega", OptionValue::Float(0.5))]).unwrap();
         let d = opts(&[("mic_omega", OptionValue::Float(0.5)), ("preconditioner", text("ic0"))]).unwrap();
         assert_eq!(c, d);
@@ -912,7 +930,7 @@ mod tests {
             ("collision", OptionValue::Bool(true)),
         ])
         .unwrap();
-        assert_eq!(e.collision, Some(Collision { distance_ratio: 0.4, ..Collision::default() }));
+        assert_eq!(e.stabilisation.collision, Some(Collision { distance_ratio: 0.4, ..Collision::default() }));
     }
 
     #[test]
@@ -927,8 +945,8 @@ mod tests {
         type Row = (Vec<(&'static str, OptionValue)>, Box<dyn Fn(&P) -> bool>);
         let rows: Vec<Row> = vec![
             // the mixed source term's weight: 0.01 unless given; ignored with another source term
-            (vec![("source_term", text("mixed"))], Box::new(|p| p.source_term == SourceTerm::Mixed { weight: 0.01 })),
-            (vec![("mixed_source_weight", f(0.5))], Box::new(|p| p.source_term == SourceTerm::NumberDensity)),
+            (vec![("source_term", text("mixed"))], Box::new(|p| p.pressure.source_term == SourceTerm::Mixed { weight: 0.01 })),
+            (vec![("mixed_source_weight", f(0.5))], Box::new(|p| p.pressure.source_term == SourceTerm::NumberDensity)),
             // 'auto': MIC(0.97) with the two-level solver above DEFAULT_TWO_LEVEL_UNKNOWNS; 'mic0' without
             (
                 vec![("formulation", text("paper")), ("preconditioner", text("auto"))],
@@ -944,7 +962,8 @@ mod tests {
             (
                 vec![("pressure_model", text("constraint"))],
                 Box::new(|p| {
-                    p.solver.preconditioner == IC0 && p.pressure_model == Constraint { laplacian_blend: 0.3, weight: ConstraintWeight::Mps }
+                    p.solver.preconditioner == IC0
+                        && p.pressure.pressure_model == Constraint { laplacian_blend: 0.3, weight: ConstraintWeight::Mps }
                 }),
             ),
             (
@@ -953,7 +972,7 @@ mod tests {
             ),
             (vec![("pressure_model", text("constraint")), ("mic_omega", f(0.9))], Box::new(|p| p.solver.preconditioner == mic(0.9))),
             // collision distances apply only with the collision model
-            (vec![("collision", OptionValue::Bool(false)), ("restitution", f(0.9))], Box::new(|p| p.collision.is_none())),
+            (vec![("collision", OptionValue::Bool(false)), ("restitution", f(0.9))], Box::new(|p| p.stabilisation.collision.is_none())),
         ];
         for (k, (list, check)) in rows.iter().enumerate() {
             assert!(check(&opts(list).unwrap()), "row {k}: {list:?}");

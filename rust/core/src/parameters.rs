@@ -18,11 +18,46 @@ pub const MAX_THREADS: usize = 1024;
 /// stops in reasonable time).
 pub const MAX_CG_ITERATIONS: usize = 100_000;
 
-/// All parameters. Radii are multiples of the particle spacing.
+/// All parameters, in the groups of the option schema ([`crate::options`]); each group has its
+/// `Default` (the "standard" formulation's values) and the presets below compose them. Field names
+/// are the options' names (the keywords of `mpsflow.Simulation`).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Parameters<const D: usize> {
-    /// Time step Δt [s].
+    pub time: TimeStep,
+    pub fluid: Fluid<D>,
+    pub radii: Radii,
+    pub pressure: PressureParameters,
+    pub solver: SolverOptions,
+    pub porous: PorousParameters,
+    pub stabilisation: Stabilisation,
+    /// Health limits; `speed_limit` ≤ 0 means "derive it from the scene" (see `Simulation::new`).
+    pub health: HealthLimits,
+    pub parallel: Parallel,
+}
+
+/// The time step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TimeStep {
+    /// Time step Δt [s] (the largest step when it is adaptive).
     pub dt: f64,
+    /// Adaptive time step: 0 keeps Δt fixed; C > 0 takes each step as the smallest of Δt (then the
+    /// largest step), the Courant limit `C l0 / max|u|`, the body-force limit `C √(l0/|g + f|)`,
+    /// the viscous limit `l0² / (8 ν)` and, with the explicit resistance, the drag limit
+    /// `C_r / (n g (a + b|u|))` (half the explicit integration's stability bound) — see
+    /// `Simulation::step_size`.
+    pub courant: f64,
+}
+
+impl Default for TimeStep {
+    /// Δt = 1e-3 s (the paper's at l0 = 0.01 m), fixed.
+    fn default() -> Self {
+        TimeStep { dt: 1e-3, courant: 0.0 }
+    }
+}
+
+/// The water and the forces on it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Fluid<const D: usize> {
     /// Water density ρ [kg/m³].
     pub density: f64,
     /// Kinematic viscosity ν [m²/s].
@@ -31,11 +66,36 @@ pub struct Parameters<const D: usize> {
     pub gravity: SVector<f64, D>,
     /// Body force per unit mass [m/s²] (drives periodic flows: `f = g i` for a hydraulic gradient i).
     pub body_force: SVector<f64, D>,
-    /// Effective radius of number density and gradient, in spacings (paper 2.1).
+}
+
+impl<const D: usize> Default for Fluid<D> {
+    /// Water at 20 °C under g = 9.81 m/s² along −(last axis), no body force.
+    fn default() -> Self {
+        let mut gravity = SVector::zeros();
+        gravity[D - 1] = -9.81;
+        Fluid { density: 1000.0, viscosity: 1e-6, gravity, body_force: SVector::zeros() }
+    }
+}
+
+/// The effective radii, in spacings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Radii {
+    /// Effective radius of number density and gradient (paper 2.1).
     pub number_density_radius: f64,
-    /// Effective radius of the Laplacian (viscosity and pressure equation), in spacings
-    /// (paper 2.1, MPS-Basic 3.1).
+    /// Effective radius of the Laplacian (viscosity and pressure equation) (paper 2.1, MPS-Basic 3.1).
     pub laplacian_radius: f64,
+}
+
+impl Default for Radii {
+    /// MPS-Basic's 2.1 and 3.1 l0.
+    fn default() -> Self {
+        Radii { number_density_radius: 2.1, laplacian_radius: 3.1 }
+    }
+}
+
+/// The pressure equation and force.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PressureParameters {
     /// β of eq. (13) (paper 0.97).
     pub surface_threshold: f64,
     /// Relaxation coefficient of the number-density source term (paper 1, MPS-Basic 0.2).
@@ -53,7 +113,28 @@ pub struct Parameters<const D: usize> {
     /// The pressure equation and force: eqs. (12) and (5) (paper), or the number-density
     /// constraint's projection and gradient ([`crate::pressure::constraint`]).
     pub pressure_model: PressureModel,
-    pub collision: Option<Collision>,
+}
+
+impl Default for PressureParameters {
+    /// MPS-Basic's: β 0.97, relaxation 0.2, compressibility 0.45e-9 1/Pa, clipping, φ̂ = min,
+    /// eqs. (12) and (5).
+    fn default() -> Self {
+        PressureParameters {
+            surface_threshold: 0.97,
+            relaxation: 0.2,
+            compressibility: 0.45e-9,
+            source_term: SourceTerm::NumberDensity,
+            clip_negative_pressure: true,
+            gradient: GradientReference::NeighborMinimum,
+            gradient_correction: false,
+            pressure_model: PressureModel::Laplacian,
+        }
+    }
+}
+
+/// The porous model (used only in scenes with porous zones).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PorousParameters {
     /// Integration of the porous resistance (paper: explicit).
     pub resistance: Resistance,
     /// Smooth porosity and resistance coefficients over the number-density radius at zone edges.
@@ -62,25 +143,55 @@ pub struct Parameters<const D: usize> {
     pub porous_pressure: PorousPressure,
     /// g in the resistance terms `a g u + b g u|u|` [m/s²] (a and b are per unit hydraulic gradient).
     pub resistance_gravity: f64,
+}
+
+impl Default for PorousParameters {
+    /// The "standard" porous model: semi-implicit resistance, smoothed edges, the pressure
+    /// equation in divergence form ([`PorousPressure::HarmonicMean`]).
+    fn default() -> Self {
+        PorousParameters {
+            resistance: Resistance::SemiImplicit,
+            porosity_smoothing: true,
+            porous_pressure: PorousPressure::HarmonicMean,
+            resistance_gravity: 9.81,
+        }
+    }
+}
+
+/// What keeps particles apart and the lattice regular.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stabilisation {
+    pub collision: Option<Collision>,
     /// Particle shifting coefficient A of Lind et al. (2012) (0: off; they use 2).
     pub shifting: f64,
-    pub solver: SolverOptions,
-    /// Health limits; `speed_limit` ≤ 0 means "derive it from the scene" (see `Simulation::new`).
-    pub health: HealthLimits,
+}
+
+impl Default for Stabilisation {
+    /// MPS-Basic's collision (2-D: 0.5 l0 for every pair; the "standard" preset closes 3-D walls'
+    /// holes with [`Collision::closing_walls`]) and shifting A = 2.
+    fn default() -> Self {
+        Stabilisation { collision: Some(Collision::default()), shifting: 2.0 }
+    }
+}
+
+/// Neighbour-list reuse and threads.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Parallel {
     /// Neighbour lists are built at r* with this extra radius (in spacings) so that the same list
     /// serves the viscous term of the next step; searched again when a particle moved more than
     /// half of it in between.
     pub neighbor_skin: f64,
-    /// Adaptive time step: 0 keeps Δt fixed; C > 0 takes each step as the smallest of Δt (then the
-    /// largest step), the Courant limit `C l0 / max|u|`, the body-force limit `C √(l0/|g + f|)`,
-    /// the viscous limit `l0² / (8 ν)` and, with
-    /// the explicit resistance, the drag limit `C_r / (n g (a + b|u|))` (half the explicit
-    /// integration's stability bound) — see `Simulation::step_size`.
-    pub courant: f64,
     /// Worker threads (0: all cores).
     pub threads: usize,
     /// Loops over particles run in parallel only above this particle count.
     pub parallel_threshold: usize,
+}
+
+impl Default for Parallel {
+    /// A skin of 0.2 l0, one thread, parallel loops from 4000 particles.
+    fn default() -> Self {
+        Parallel { neighbor_skin: 0.2, threads: 1, parallel_threshold: 4000 }
+    }
 }
 
 impl<const D: usize> Parameters<D> {
@@ -90,12 +201,18 @@ impl<const D: usize> Parameters<D> {
     /// divergence form ([`PorousPressure::HarmonicMean`]), which keeps a surge's pressure at a
     /// porosity jump into fine sand under 2 ρgH (eq. 12's local source: 2.16 ρgH).
     /// In 3-D its fluid–wall collision distance is 0.8 l0 ([`Collision::closing_walls`]).
+    /// Each group is its `Default`.
     pub fn standard(dt: f64) -> Self {
         Parameters {
-            shifting: 2.0,
-            porous_pressure: PorousPressure::HarmonicMean,
-            collision: Some(Collision::closing_walls(D)),
-            ..Self::mps_basic(dt)
+            time: TimeStep { dt, ..TimeStep::default() },
+            fluid: Fluid::default(),
+            radii: Radii::default(),
+            pressure: PressureParameters::default(),
+            solver: SolverOptions::default(),
+            porous: PorousParameters::default(),
+            stabilisation: Stabilisation { collision: Some(Collision::closing_walls(D)), ..Stabilisation::default() },
+            health: HealthLimits::default(),
+            parallel: Parallel::default(),
         }
     }
 
@@ -103,36 +220,11 @@ impl<const D: usize> Parameters<D> {
     /// compressibility 0.45e-9 1/Pa, clipping, φ̂ = min, collision 0.5 l0 / 0.2; solved here by
     /// CG with MIC(0) (same answer, fewer iterations than ICCG).
     pub fn mps_basic(dt: f64) -> Self {
-        let mut gravity = SVector::zeros();
-        gravity[D - 1] = -9.81;
+        let standard = Self::standard(dt);
         Parameters {
-            dt,
-            density: 1000.0,
-            viscosity: 1e-6,
-            gravity,
-            body_force: SVector::zeros(),
-            number_density_radius: 2.1,
-            laplacian_radius: 3.1,
-            surface_threshold: 0.97,
-            relaxation: 0.2,
-            compressibility: 0.45e-9,
-            source_term: SourceTerm::NumberDensity,
-            clip_negative_pressure: true,
-            gradient: GradientReference::NeighborMinimum,
-            gradient_correction: false,
-            pressure_model: PressureModel::Laplacian,
-            collision: Some(Collision::default()),
-            resistance: Resistance::SemiImplicit,
-            porosity_smoothing: true,
-            porous_pressure: PorousPressure::LocalSource,
-            resistance_gravity: 9.81,
-            shifting: 0.0,
-            solver: SolverOptions::default(),
-            health: HealthLimits { speed_limit: 0.0, max_courant: 1.0 },
-            neighbor_skin: 0.2,
-            courant: 0.0,
-            threads: 1,
-            parallel_threshold: 4000,
+            porous: PorousParameters { porous_pressure: PorousPressure::LocalSource, ..standard.porous },
+            stabilisation: Stabilisation { collision: Some(Collision::default()), shifting: 0.0 },
+            ..standard
         }
     }
 
@@ -140,17 +232,20 @@ impl<const D: usize> Parameters<D> {
     /// incompressible number-density source without relaxation, φ̂ = φ_i, no clipping, no collision,
     /// ICCG.
     pub fn paper(dt: f64) -> Self {
+        let basic = Self::mps_basic(dt);
         Parameters {
-            laplacian_radius: 2.1,
-            relaxation: 1.0,
-            compressibility: 0.0,
-            clip_negative_pressure: false,
-            gradient: GradientReference::Own,
-            collision: None,
-            resistance: Resistance::Explicit,
-            porosity_smoothing: false,
-            solver: SolverOptions { preconditioner: Preconditioner::IncompleteCholesky, ..SolverOptions::default() },
-            ..Self::mps_basic(dt)
+            radii: Radii { laplacian_radius: 2.1, ..basic.radii },
+            pressure: PressureParameters {
+                relaxation: 1.0,
+                compressibility: 0.0,
+                clip_negative_pressure: false,
+                gradient: GradientReference::Own,
+                ..basic.pressure
+            },
+            porous: PorousParameters { resistance: Resistance::Explicit, porosity_smoothing: false, ..basic.porous },
+            stabilisation: Stabilisation { collision: None, ..basic.stabilisation },
+            solver: SolverOptions { preconditioner: Preconditioner::IncompleteCholesky, ..basic.solver },
+            ..basic
         }
     }
 
@@ -159,7 +254,7 @@ impl<const D: usize> Parameters<D> {
     /// and MIC(0), which keeps the row sums, breaks down on it (in 3-D in the first 20 steps of a
     /// dam break); IC(0) took 20.4 CG iterations per step where MIC(0) took 18.8 in 2-D.
     pub fn use_constraint_pressure(&mut self, laplacian_blend: f64) {
-        self.pressure_model = PressureModel::Constraint { laplacian_blend, weight: Default::default() };
+        self.pressure.pressure_model = PressureModel::Constraint { laplacian_blend, weight: Default::default() };
         self.solver.preconditioner = Preconditioner::IncompleteCholesky;
     }
 
@@ -171,39 +266,43 @@ impl<const D: usize> Parameters<D> {
         let non_negative = |name: &str, v: f64| {
             if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(MpsError::invalid(name, v, "a finite value ≥ 0")) }
         };
-        positive("dt", self.dt)?;
-        positive("density", self.density)?;
-        non_negative("viscosity", self.viscosity)?;
-        for (name, v) in [("gravity", &self.gravity), ("body_force", &self.body_force)] {
+        positive("dt", self.time.dt)?;
+        positive("density", self.fluid.density)?;
+        non_negative("viscosity", self.fluid.viscosity)?;
+        for (name, v) in [("gravity", &self.fluid.gravity), ("body_force", &self.fluid.body_force)] {
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(MpsError::invalid(name, format!("{:?}", v.as_slice()), "finite components"));
             }
         }
-        for (name, r) in [("number_density_radius", self.number_density_radius), ("laplacian_radius", self.laplacian_radius)] {
+        for (name, r) in [("number_density_radius", self.radii.number_density_radius), ("laplacian_radius", self.radii.laplacian_radius)] {
             if !(r.is_finite() && (1.0..=6.0).contains(&r)) {
                 return Err(MpsError::invalid(name, r, "a radius in spacings within [1, 6] (it must reach the nearest neighbours)"));
             }
         }
-        if !(self.surface_threshold > 0.0 && self.surface_threshold < 1.0) {
-            return Err(MpsError::invalid("surface_threshold", self.surface_threshold, "β in (0, 1)"));
+        if !(self.pressure.surface_threshold > 0.0 && self.pressure.surface_threshold < 1.0) {
+            return Err(MpsError::invalid("surface_threshold", self.pressure.surface_threshold, "β in (0, 1)"));
         }
-        if !(self.relaxation > 0.0 && self.relaxation <= 1.0) {
-            return Err(MpsError::invalid("relaxation", self.relaxation, "a value in (0, 1]"));
+        if !(self.pressure.relaxation > 0.0 && self.pressure.relaxation <= 1.0) {
+            return Err(MpsError::invalid("relaxation", self.pressure.relaxation, "a value in (0, 1]"));
         }
-        non_negative("compressibility", self.compressibility)?;
-        positive("resistance_gravity", self.resistance_gravity)?;
-        if !(self.courant.is_finite() && (0.0..=1.0).contains(&self.courant)) {
-            return Err(MpsError::invalid("courant", self.courant, "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt"));
+        non_negative("compressibility", self.pressure.compressibility)?;
+        positive("resistance_gravity", self.porous.resistance_gravity)?;
+        if !(self.time.courant.is_finite() && (0.0..=1.0).contains(&self.time.courant)) {
+            return Err(MpsError::invalid(
+                "courant",
+                self.time.courant,
+                "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt",
+            ));
         }
-        if !(self.shifting.is_finite() && (0.0..=100.0).contains(&self.shifting)) {
-            return Err(MpsError::invalid("shifting", self.shifting, "a coefficient A in [0, 100] (0: off)"));
+        if !(self.stabilisation.shifting.is_finite() && (0.0..=100.0).contains(&self.stabilisation.shifting)) {
+            return Err(MpsError::invalid("shifting", self.stabilisation.shifting, "a coefficient A in [0, 100] (0: off)"));
         }
-        if let SourceTerm::Mixed { weight } = self.source_term {
+        if let SourceTerm::Mixed { weight } = self.pressure.source_term {
             if !(weight.is_finite() && (0.0..=1.0).contains(&weight)) {
                 return Err(MpsError::invalid("mixed_source_weight", weight, "a value in [0, 1]"));
             }
         }
-        if let PressureModel::Constraint { laplacian_blend, .. } = self.pressure_model {
+        if let PressureModel::Constraint { laplacian_blend, .. } = self.pressure.pressure_model {
             if !(laplacian_blend > 0.0 && laplacian_blend <= 1.0) {
                 return Err(MpsError::invalid(
                     "laplacian_blend",
@@ -211,7 +310,7 @@ impl<const D: usize> Parameters<D> {
                     "a fraction in (0, 1] (0 would leave the constraint's odd-even pressure mode without stiffness)",
                 ));
             }
-            if self.gradient_correction {
+            if self.pressure.gradient_correction {
                 return Err(MpsError::invalid(
                     "gradient_correction",
                     "True",
@@ -219,7 +318,7 @@ impl<const D: usize> Parameters<D> {
                 ));
             }
         }
-        if let Some(c) = self.collision {
+        if let Some(c) = self.stabilisation.collision {
             if !(c.distance_ratio > 0.0 && c.distance_ratio < 1.0) {
                 return Err(MpsError::invalid("collision_distance", c.distance_ratio, "a multiple of the spacing in (0, 1)"));
             }
@@ -241,15 +340,15 @@ impl<const D: usize> Parameters<D> {
         }
         non_negative("speed_limit", self.health.speed_limit)?;
         positive("max_courant", self.health.max_courant)?;
-        if self.threads > MAX_THREADS {
+        if self.parallel.threads > MAX_THREADS {
             return Err(MpsError::invalid(
                 "threads",
-                self.threads,
+                self.parallel.threads,
                 format!("a number of worker threads from 0 (all cores) to {MAX_THREADS}"),
             ));
         }
-        if !(self.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.neighbor_skin)) {
-            return Err(MpsError::invalid("neighbor_skin", self.neighbor_skin, "a value in spacings within [0, 2]"));
+        if !(self.parallel.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.parallel.neighbor_skin)) {
+            return Err(MpsError::invalid("neighbor_skin", self.parallel.neighbor_skin, "a value in spacings within [0, 2]"));
         }
         Ok(())
     }
@@ -264,29 +363,29 @@ mod validate_tests {
     /// One row per rule of [`Parameters::validate`]: what is spoiled, and the name the error must
     /// carry. Every row starts from the default, which is valid.
     const RULES: &[(&str, Spoil)] = &[
-        ("dt", |p| p.dt = 0.0),
-        ("dt", |p| p.dt = f64::NAN),
-        ("density", |p| p.density = -1000.0),
-        ("viscosity", |p| p.viscosity = -1e-6),
-        ("gravity", |p| p.gravity[0] = f64::NAN),
-        ("body_force", |p| p.body_force[1] = f64::INFINITY),
-        ("number_density_radius", |p| p.number_density_radius = 0.9),
-        ("laplacian_radius", |p| p.laplacian_radius = 6.5),
-        ("surface_threshold", |p| p.surface_threshold = 1.0),
-        ("relaxation", |p| p.relaxation = 0.0),
-        ("compressibility", |p| p.compressibility = -1e-9),
-        ("resistance_gravity", |p| p.resistance_gravity = 0.0),
-        ("courant", |p| p.courant = 1.5),
-        ("shifting", |p| p.shifting = 101.0),
-        ("mixed_source_weight", |p| p.source_term = SourceTerm::Mixed { weight: 1.5 }),
+        ("dt", |p| p.time.dt = 0.0),
+        ("dt", |p| p.time.dt = f64::NAN),
+        ("density", |p| p.fluid.density = -1000.0),
+        ("viscosity", |p| p.fluid.viscosity = -1e-6),
+        ("gravity", |p| p.fluid.gravity[0] = f64::NAN),
+        ("body_force", |p| p.fluid.body_force[1] = f64::INFINITY),
+        ("number_density_radius", |p| p.radii.number_density_radius = 0.9),
+        ("laplacian_radius", |p| p.radii.laplacian_radius = 6.5),
+        ("surface_threshold", |p| p.pressure.surface_threshold = 1.0),
+        ("relaxation", |p| p.pressure.relaxation = 0.0),
+        ("compressibility", |p| p.pressure.compressibility = -1e-9),
+        ("resistance_gravity", |p| p.porous.resistance_gravity = 0.0),
+        ("courant", |p| p.time.courant = 1.5),
+        ("shifting", |p| p.stabilisation.shifting = 101.0),
+        ("mixed_source_weight", |p| p.pressure.source_term = SourceTerm::Mixed { weight: 1.5 }),
         ("laplacian_blend", |p| p.use_constraint_pressure(0.0)),
         ("gradient_correction", |p| {
             p.use_constraint_pressure(0.3);
-            p.gradient_correction = true;
+            p.pressure.gradient_correction = true;
         }),
-        ("collision_distance", |p| p.collision = Some(Collision { distance_ratio: 1.0, ..Collision::default() })),
-        ("wall_collision_distance", |p| p.collision = Some(Collision { wall_distance_ratio: 0.0, ..Collision::default() })),
-        ("restitution", |p| p.collision = Some(Collision { restitution: 1.2, ..Collision::default() })),
+        ("collision_distance", |p| p.stabilisation.collision = Some(Collision { distance_ratio: 1.0, ..Collision::default() })),
+        ("wall_collision_distance", |p| p.stabilisation.collision = Some(Collision { wall_distance_ratio: 0.0, ..Collision::default() })),
+        ("restitution", |p| p.stabilisation.collision = Some(Collision { restitution: 1.2, ..Collision::default() })),
         ("cg_tolerance", |p| p.solver.rel_tolerance = 1.0),
         ("cg_kernel", |p| {
             p.solver.preconditioner = Preconditioner::TwoLevel;
@@ -296,8 +395,8 @@ mod validate_tests {
         ("cg_max_iterations", |p| p.solver.max_iterations = MAX_CG_ITERATIONS + 1),
         ("speed_limit", |p| p.health.speed_limit = -1.0),
         ("max_courant", |p| p.health.max_courant = 0.0),
-        ("threads", |p| p.threads = MAX_THREADS + 1),
-        ("neighbor_skin", |p| p.neighbor_skin = 2.5),
+        ("threads", |p| p.parallel.threads = MAX_THREADS + 1),
+        ("neighbor_skin", |p| p.parallel.neighbor_skin = 2.5),
     ];
 
     #[test]
@@ -328,18 +427,18 @@ mod validate_tests {
     #[test]
     fn the_closed_ends_of_the_ranges_are_allowed() {
         let allowed: &[Spoil] = &[
-            |p| p.viscosity = 0.0,
-            |p| p.number_density_radius = 1.0,
-            |p| p.laplacian_radius = 6.0,
-            |p| p.relaxation = 1.0,
-            |p| p.courant = 1.0,
-            |p| p.shifting = 100.0,
-            |p| p.source_term = SourceTerm::Mixed { weight: 0.0 },
+            |p| p.fluid.viscosity = 0.0,
+            |p| p.radii.number_density_radius = 1.0,
+            |p| p.radii.laplacian_radius = 6.0,
+            |p| p.pressure.relaxation = 1.0,
+            |p| p.time.courant = 1.0,
+            |p| p.stabilisation.shifting = 100.0,
+            |p| p.pressure.source_term = SourceTerm::Mixed { weight: 0.0 },
             |p| p.use_constraint_pressure(1.0),
-            |p| p.collision = Some(Collision { restitution: 1.0, ..Collision::default() }),
+            |p| p.stabilisation.collision = Some(Collision { restitution: 1.0, ..Collision::default() }),
             |p| p.solver.max_iterations = MAX_CG_ITERATIONS,
-            |p| p.threads = MAX_THREADS,
-            |p| p.neighbor_skin = 2.0,
+            |p| p.parallel.threads = MAX_THREADS,
+            |p| p.parallel.neighbor_skin = 2.0,
         ];
         for (row, spoil) in allowed.iter().enumerate() {
             let mut p = Parameters::<2>::standard(1e-3);

@@ -253,7 +253,7 @@ impl Simulation {
     }
     #[getter]
     fn dt(&self) -> f64 {
-        with_sim!(&self.engine, s, s.parameters().dt)
+        with_sim!(&self.engine, s, s.parameters().time.dt)
     }
     #[getter]
     fn spacing(&self) -> f64 {

@@ -78,8 +78,10 @@ pub trait PressureScheme<const D: usize>: Send + Sync {
 
 /// The pressure model the parameters choose, made once per simulation.
 pub fn scheme_for<const D: usize>(params: &Parameters<D>) -> Box<dyn PressureScheme<D>> {
-    match params.pressure_model {
-        PressureModel::Laplacian => Box::new(LaplacianModel::new(params.porous_pressure, params.gradient, params.gradient_correction)),
+    match params.pressure.pressure_model {
+        PressureModel::Laplacian => {
+            Box::new(LaplacianModel::new(params.porous.porous_pressure, params.pressure.gradient, params.pressure.gradient_correction))
+        }
         PressureModel::Constraint { laplacian_blend, weight } => Box::new(ConstraintModel::new(laplacian_blend, weight)),
     }
 }
@@ -95,9 +97,9 @@ mod tests {
         let mut p = Parameters::<2>::mps_basic(1e-3);
         let m = scheme_for(&p);
         assert_eq!((m.name(), m.porous_pressure()), ("laplacian", PorousPressure::LocalSource));
-        p.porous_pressure = PorousPressure::HarmonicMean;
+        p.porous.porous_pressure = PorousPressure::HarmonicMean;
         assert_eq!(scheme_for(&p).porous_pressure(), PorousPressure::HarmonicMean);
-        p.porous_pressure = PorousPressure::LocalSource;
+        p.porous.porous_pressure = PorousPressure::LocalSource;
         p.use_constraint_pressure(0.3);
         let m = scheme_for(&p);
         assert_eq!((m.name(), m.porous_pressure()), ("constraint", PorousPressure::HarmonicMean));

@@ -124,10 +124,14 @@ impl<const D: usize> Simulation<D> {
         let l0 = scene.spacing;
         let extent = (0..D).map(|k| scene.domain.length(k)).fold(0.0, f64::max);
         if params.health.speed_limit == 0.0 {
-            let scale = (2.0 * params.gravity.norm() * extent).sqrt() + (2.0 * params.body_force.norm() * extent).sqrt();
-            params.health.speed_limit = 10.0 * scale.max(1e-3 * l0 / params.dt);
+            let scale = (2.0 * params.fluid.gravity.norm() * extent).sqrt() + (2.0 * params.fluid.body_force.norm() * extent).sqrt();
+            params.health.speed_limit = 10.0 * scale.max(1e-3 * l0 / params.time.dt);
         }
-        let threads = if params.threads == 0 { std::thread::available_parallelism().map_or(1, |n| n.get()) } else { params.threads };
+        let threads = if params.parallel.threads == 0 {
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        } else {
+            params.parallel.threads
+        };
         let pool = if threads > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()
@@ -139,13 +143,13 @@ impl<const D: usize> Simulation<D> {
             None
         };
         let effects = Effects {
-            gravity: params.gravity.norm() > 0.0,
-            body_force: params.body_force.norm() > 0.0,
-            viscosity: params.viscosity > 0.0,
-            collision: params.collision.is_some(),
+            gravity: params.fluid.gravity.norm() > 0.0,
+            body_force: params.fluid.body_force.norm() > 0.0,
+            viscosity: params.fluid.viscosity > 0.0,
+            collision: params.stabilisation.collision.is_some(),
             free_surface: scene.free_surface,
             periodic: scene.domain.has_periodic_axis(),
-            shifting: params.shifting > 0.0,
+            shifting: params.stabilisation.shifting > 0.0,
             porous: !scene.zones.is_empty(),
             inflow: scene.inflow.is_some(),
             outflow: scene.outflow.is_some(),
@@ -155,13 +159,13 @@ impl<const D: usize> Simulation<D> {
             _ => Vec::new(),
         };
         let n = scene.particles.len();
-        let max_dt = params.dt;
+        let max_dt = params.time.dt;
         if !scene.free_surface {
             require_no_free_surface(&scene, &params)?;
         }
         Ok(Simulation {
-            kernel_density: KernelConstants::from_packing(scene.packing, D, l0, params.number_density_radius * l0),
-            kernel_laplacian: KernelConstants::from_packing(scene.packing, D, l0, params.laplacian_radius * l0),
+            kernel_density: KernelConstants::from_packing(scene.packing, D, l0, params.radii.number_density_radius * l0),
+            kernel_laplacian: KernelConstants::from_packing(scene.packing, D, l0, params.radii.laplacian_radius * l0),
             pressure_model: scheme_for(&params),
             particles: scene.particles,
             spacing: l0,
@@ -190,7 +194,7 @@ impl<const D: usize> Simulation<D> {
     }
     /// The step of the last time step [s] (Δt, or the adaptive step last taken).
     pub fn dt(&self) -> f64 {
-        self.params.dt
+        self.params.time.dt
     }
     pub fn spacing(&self) -> f64 {
         self.spacing
@@ -256,7 +260,7 @@ impl<const D: usize> Simulation<D> {
     /// the viscous limit `l0² / (8 ν)` and, with the explicit resistance, half its stability
     /// bound `2 C_r / (n g (a + b|u|))`.
     pub fn step_size(&self) -> f64 {
-        let c = self.params.courant;
+        let c = self.params.time.courant;
         if c == 0.0 {
             return self.clock.max_dt;
         }
@@ -267,17 +271,19 @@ impl<const D: usize> Simulation<D> {
             dt = dt.min(c * self.spacing / speed);
         }
         // the body force's limit, C √(l0 / |g + f|): water starting from rest moves C² l0/2 in it
-        let accel = (self.params.gravity + self.params.body_force).norm();
+        let accel = (self.params.fluid.gravity + self.params.fluid.body_force).norm();
         if accel > 0.0 {
             dt = dt.min(c * (self.spacing / accel).sqrt());
         }
-        if self.params.viscosity > 0.0 {
-            dt = dt.min(self.spacing * self.spacing / (8.0 * self.params.viscosity));
+        if self.params.fluid.viscosity > 0.0 {
+            dt = dt.min(self.spacing * self.spacing / (8.0 * self.params.fluid.viscosity));
         }
         let local = &self.porous.local;
-        if self.effects.porous && self.params.resistance == crate::effects::porous::Resistance::Explicit && local.porosity.len() == p.len()
+        if self.effects.porous
+            && self.params.porous.resistance == crate::effects::porous::Resistance::Explicit
+            && local.porosity.len() == p.len()
         {
-            let g = self.params.resistance_gravity;
+            let g = self.params.porous.resistance_gravity;
             for i in (0..p.len()).filter(|&i| p.kind[i].moves()) {
                 let drag = local.factor(i) * g * (local.a[i] + local.b[i] * p.velocity[i].norm());
                 if drag > 0.0 {
@@ -291,7 +297,7 @@ impl<const D: usize> Simulation<D> {
     /// Whether the simulated time has reached `end`: within half a step with a fixed Δt, to
     /// rounding with an adaptive one (which lands on it, see [`Simulation::step_towards`]).
     pub fn reached(&self, end: f64) -> bool {
-        let slack = if self.params.courant > 0.0 { 1e-9 * self.clock.max_dt } else { 0.5 * self.clock.max_dt };
+        let slack = if self.params.time.courant > 0.0 { 1e-9 * self.clock.max_dt } else { 0.5 * self.clock.max_dt };
         self.clock.time >= end - slack
     }
 
@@ -327,16 +333,16 @@ impl<const D: usize> Simulation<D> {
     /// boundaries. On a failed health check the state before the step is restored and the error
     /// names the step, time, particle and cause.
     pub fn step(&mut self) -> Result<()> {
-        if self.params.courant > 0.0 {
+        if self.params.time.courant > 0.0 {
             // the adaptive step, shortened to land on the end of an advance_to
             let to_end = self.clock.step_end - self.clock.time;
-            self.params.dt = self.step_size().min(if to_end > 1e-9 * self.clock.max_dt { to_end } else { f64::INFINITY });
+            self.params.time.dt = self.step_size().min(if to_end > 1e-9 * self.clock.max_dt { to_end } else { f64::INFINITY });
         }
         self.save_for_rollback();
         // parallel loops only with our own pool (threads > 1), never on rayon's global pool, and
         // only for enough particles; below that the step runs on this thread (handing it to the
         // pool and back costs ~0.2 ms)
-        let parallel = self.pool.is_some() && self.particles.len() >= self.params.parallel_threshold;
+        let parallel = self.pool.is_some() && self.particles.len() >= self.params.parallel.parallel_threshold;
         let outcome = match self.pool.take() {
             Some(pool) if parallel => {
                 let r = pool.install(|| self.run_phases(true));
@@ -357,9 +363,9 @@ impl<const D: usize> Simulation<D> {
         };
         if let Some((particle, cause)) = failure {
             self.roll_back();
-            return Err(MpsError::Unstable { step: self.clock.steps + 1, time: self.clock.time + self.params.dt, particle, cause });
+            return Err(MpsError::Unstable { step: self.clock.steps + 1, time: self.clock.time + self.params.time.dt, particle, cause });
         }
-        self.clock.time += self.params.dt;
+        self.clock.time += self.params.time.dt;
         self.clock.steps += 1;
         self.open_boundaries();
         Ok(())
@@ -377,7 +383,8 @@ impl<const D: usize> Simulation<D> {
 
     /// The search radius of the neighbour list: the larger effective radius plus the skin.
     fn neighbor_radius(&self) -> f64 {
-        (self.params.number_density_radius.max(self.params.laplacian_radius) + self.params.neighbor_skin) * self.spacing
+        (self.params.radii.number_density_radius.max(self.params.radii.laplacian_radius) + self.params.parallel.neighbor_skin)
+            * self.spacing
     }
 }
 
@@ -387,7 +394,7 @@ impl<const D: usize> Simulation<D> {
 /// condition.
 fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters<D>) -> Result<()> {
     let l0 = scene.spacing;
-    let kernel = KernelConstants::from_packing(scene.packing, D, l0, params.number_density_radius * l0);
+    let kernel = KernelConstants::from_packing(scene.packing, D, l0, params.radii.number_density_radius * l0);
     let mut list = NeighborList::default();
     list.build(&scene.particles.position, &scene.domain, kernel.re, false);
     let stencil = Stencil {
@@ -400,7 +407,7 @@ fn require_no_free_surface<const D: usize>(scene: &Scene<D>, params: &Parameters
     let mut n = vec![0.0; scene.particles.len()];
     stencil.number_density(&kernel, &mut n);
     let open: Vec<usize> =
-        (0..n.len()).filter(|&i| scene.particles.kind[i] == Kind::Fluid && n[i] < params.surface_threshold * kernel.n0).collect();
+        (0..n.len()).filter(|&i| scene.particles.kind[i] == Kind::Fluid && n[i] < params.pressure.surface_threshold * kernel.n0).collect();
     if let Some(&i) = open.first() {
         return Err(MpsError::invalid(
             "free_surface",

@@ -60,10 +60,10 @@ impl<const D: usize> Simulation<D> {
     /// the last step's r* — searched again first if a particle moved more than half the skin.
     /// Fails on a non-finite position (a runaway step), before the search would see it.
     fn predict(&mut self, parallel: bool) -> PhaseResult {
-        let dt = self.params.dt;
+        let dt = self.params.time.dt;
         let l0 = self.spacing;
         let t = Instant::now();
-        let smoothing = self.effects.porous && self.params.porosity_smoothing;
+        let smoothing = self.effects.porous && self.params.porous.porosity_smoothing;
         if (self.effects.viscosity || smoothing) && !self.neighbors_valid() {
             self.build_neighbors(parallel);
             self.counters.extra_neighbor_searches += 1;
@@ -90,13 +90,13 @@ impl<const D: usize> Simulation<D> {
                 &stencil,
                 &self.kernel_laplacian,
                 &self.particles.velocity,
-                self.params.viscosity,
+                self.params.fluid.viscosity,
                 &mut self.buffers.acceleration,
             );
             self.timers.effects.viscosity += t.elapsed();
         }
-        let body = self.params.gravity + self.params.body_force;
-        let g = self.params.resistance_gravity;
+        let body = self.params.fluid.gravity + self.params.fluid.body_force;
+        let g = self.params.porous.resistance_gravity;
         let (local, correction_step) = (&self.porous.local, &mut self.porous.correction_step);
         let p = &mut self.particles;
         for i in 0..p.len() {
@@ -106,7 +106,7 @@ impl<const D: usize> Simulation<D> {
                     let (n, a, b) = (local.porosity[i], local.a[i], local.b[i]);
                     let drag = g * (a + b * p.velocity[i].norm());
                     let (u, h) =
-                        temporary_velocity(&p.velocity[i], local.factor(i), dt, &(viscous / n + body), drag, self.params.resistance);
+                        temporary_velocity(&p.velocity[i], local.factor(i), dt, &(viscous / n + body), drag, self.params.porous.resistance);
                     correction_step[i] = h;
                     u
                 } else {
@@ -139,9 +139,9 @@ impl<const D: usize> Simulation<D> {
     /// their approach velocity inelastically; the position follows the change of velocity.
     fn collide(&mut self, parallel: bool) {
         let t = Instant::now();
-        if let Some(c) = self.params.collision {
+        if let Some(c) = self.params.stabilisation.collision {
             let t = Instant::now();
-            let (dt, l0) = (self.params.dt, self.spacing);
+            let (dt, l0) = (self.params.time.dt, self.spacing);
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             let work = &mut self.buffers.work;
             velocity_after_collision(
@@ -176,7 +176,7 @@ impl<const D: usize> Simulation<D> {
             detect_free_surface(
                 &b.number_density,
                 &self.particles.kind,
-                self.params.surface_threshold,
+                self.params.pressure.surface_threshold,
                 self.kernel_density.n0,
                 &mut b.on_surface,
             );
@@ -193,10 +193,10 @@ impl<const D: usize> Simulation<D> {
     /// but at inflow particles). Fails if the solver does.
     fn pressure(&mut self, parallel: bool) -> PhaseResult {
         let t = Instant::now();
-        let dt = self.params.dt;
-        let rho = self.params.density;
+        let dt = self.params.time.dt;
+        let rho = self.params.fluid.density;
         let l0 = self.spacing;
-        let coefficients = SourceCoefficients::new(self.params.source_term, self.params.relaxation, rho, dt);
+        let coefficients = SourceCoefficients::new(self.params.pressure.source_term, self.params.pressure.relaxation, rho, dt);
         let porous_pressure = self.effects.porous.then(|| self.pressure_model.porous_pressure());
         {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
@@ -209,7 +209,7 @@ impl<const D: usize> Simulation<D> {
         self.buffers.given.clone_from(&self.buffers.on_surface);
         if let Some(Inflow::Buffer(b)) = self.open.inflow {
             // inflow particles: given hydrostatic pressure (a Dirichlet condition)
-            b.give_pressure(&mut self.particles, rho, self.params.gravity.norm(), l0, &mut self.buffers.given);
+            b.give_pressure(&mut self.particles, rho, self.params.fluid.gravity.norm(), l0, &mut self.buffers.given);
         }
         let mut equation = std::mem::take(&mut self.buffers.equation);
         {
@@ -227,7 +227,7 @@ impl<const D: usize> Simulation<D> {
                 given: &b.given,
                 given_pressure: matches!(self.open.inflow, Some(Inflow::Buffer(_))).then_some(&self.particles.pressure[..]),
                 source: &b.source,
-                diagonal_shift: rho * self.params.compressibility / (dt * dt),
+                diagonal_shift: rho * self.params.pressure.compressibility / (dt * dt),
                 coefficient: divergence_form.then_some(&b.coefficient[..]),
             };
             self.pressure_model.assemble(&mut equation, &system);
@@ -254,7 +254,7 @@ impl<const D: usize> Simulation<D> {
                 return Err((particle, Cause::Solver(error)));
             }
         }
-        let clip = self.params.clip_negative_pressure;
+        let clip = self.params.pressure.clip_negative_pressure;
         let x = &self.buffers.unknowns;
         for (i, p) in self.particles.pressure.iter_mut().enumerate() {
             let row = equation.row_of[i];
@@ -275,8 +275,8 @@ impl<const D: usize> Simulation<D> {
     /// constraint's): `u^{k+1} = u* − (h/ρ) ∇p^{k+1}`, `r^{k+1} = r* + (u^{k+1} − u*) Δt`, with
     /// `h = Δt` in free water and `h = nΔt/C_r` (over `1 + drag` when semi-implicit) in a medium.
     fn correct(&mut self, parallel: bool) {
-        let dt = self.params.dt;
-        let rho = self.params.density;
+        let dt = self.params.time.dt;
+        let rho = self.params.fluid.density;
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         let work = &mut self.buffers.work;
         self.pressure_model.pressure_gradient(&stencil, &self.kernel_density, &self.particles.pressure, work);
@@ -310,13 +310,13 @@ impl<const D: usize> Simulation<D> {
             }
         }
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-        let (dt, l0) = (self.params.dt, self.spacing);
+        let (dt, l0) = (self.params.time.dt, self.spacing);
         shift(
             &stencil,
             &self.kernel_density,
             &self.particles.velocity,
             &b.near_surface,
-            self.params.shifting,
+            self.params.stabilisation.shifting,
             dt,
             l0,
             MAX_SHIFT,
@@ -345,7 +345,7 @@ impl<const D: usize> Simulation<D> {
         match o.inflow {
             Some(Inflow::Reservoir(r)) => o.generated += r.top_up(&mut self.particles, &o.generation_points, self.spacing) as u64,
             Some(Inflow::Buffer(b)) => {
-                let done = b.update(&mut self.particles, self.params.dt, self.spacing);
+                let done = b.update(&mut self.particles, self.params.time.dt, self.spacing);
                 o.generated += done.entered as u64;
                 o.absorbed += done.absorbed as u64;
             }
@@ -366,7 +366,7 @@ impl<const D: usize> Simulation<D> {
         if self.build_position.len() != p.len() {
             return false;
         }
-        let limit = (0.5 * self.params.neighbor_skin * self.spacing).powi(2);
+        let limit = (0.5 * self.params.parallel.neighbor_skin * self.spacing).powi(2);
         (0..p.len()).all(|i| {
             !(p.kind[i].moves() || p.kind[i] == Kind::Inflow)
                 || self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared() <= limit
