@@ -124,22 +124,8 @@ class Simulation:
                     options[key] = [float(v) for v in np.asarray(options[key], dtype=float).ravel()]
                 except (TypeError, ValueError):
                     raise invalid(key, options[key], f"a vector of {scene.dim} floats [m/s²]") from None
-        # every option checked by the engine, and the radii it will use (presets and defaults are its)
-        resolved = _core.resolve_parameters(scene.dim, float(dt), **options)
-        radius = max(resolved["number_density_radius"], resolved["laplacian_radius"])
-        if scene.wall_layers < math.ceil(radius - 1e-9):
-            raise invalid(
-                "wall_layers",
-                scene.wall_layers,
-                f"at least {math.ceil(radius - 1e-9)} layers to cover the effective radius {radius} l0",
-            )
-        porous_only = sorted(k for k in options if k in _option_names(group="porous"))
-        if porous_only and not scene.zones:
-            raise invalid(
-                porous_only[0],
-                options[porous_only[0]],
-                "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs",
-            )
+        # the engine checks every option and the rules that tie them to the scene (wall layers,
+        # porous options only with porous zones): Simulation::from_description
         self.scene = scene
         # what a checkpoint needs to make this simulation again (the scene as it is now)
         self._init_args = (copy.deepcopy(scene), float(dt), dict(options))

@@ -45,7 +45,7 @@ pub enum OptionValue {
 
 /// Python's `repr` of a float (shortest round trip; exponent form below 1e-4 and from 1e16), so
 /// that a message shows a value as the user wrote it.
-fn python_float(x: f64) -> String {
+pub(crate) fn python_float(x: f64) -> String {
     if x.is_nan() {
         return "nan".into();
     }

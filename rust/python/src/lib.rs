@@ -69,14 +69,19 @@ fn option_to_py<'py>(py: Python<'py>, v: &OptionValue) -> PyResult<Bound<'py, Py
 
 /// The core's parameters of `dt` and the keyword options (names, defaults and rules are the
 /// core's: `Parameters::from_options`).
-fn parameters<const D: usize>(py: Python<'_>, dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
+/// The keyword options as the core's (name, value) pairs.
+fn option_values(options: Option<&Bound<'_, PyDict>>) -> PyResult<Vec<(String, OptionValue)>> {
     let mut given = Vec::new();
     if let Some(o) = options {
         for (key, value) in o.iter() {
             given.push((key.extract::<String>()?, option_value(&value)?));
         }
     }
-    Parameters::<D>::from_options(dt, &given).map_err(|e| to_py(py, e))
+    Ok(given)
+}
+
+fn parameters<const D: usize>(py: Python<'_>, dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Parameters<D>> {
+    Parameters::<D>::from_options(dt, &option_values(options)?).map_err(|e| to_py(py, e))
 }
 
 fn parameters_dict<'py, const D: usize>(py: Python<'py>, p: &Parameters<D>) -> PyResult<Bound<'py, PyDict>> {
@@ -194,20 +199,10 @@ impl Simulation {
     #[pyo3(signature = (scene, dt, **options))]
     fn new(py: Python<'_>, scene: &Bound<'_, PyAny>, dt: f64, options: Option<&Bound<'_, PyDict>>) -> PyResult<Self> {
         let description = scene_description(scene)?;
+        let given = option_values(options)?;
         let engine = match description.dim {
-            // the options first: an option error is reported before a scene error
-            2 => {
-                let params = parameters::<2>(py, dt, options)?;
-                Engine::D2(
-                    mpsflow_core::Simulation::new(description.build::<2>().map_err(|e| to_py(py, e))?, params).map_err(|e| to_py(py, e))?,
-                )
-            }
-            3 => {
-                let params = parameters::<3>(py, dt, options)?;
-                Engine::D3(
-                    mpsflow_core::Simulation::new(description.build::<3>().map_err(|e| to_py(py, e))?, params).map_err(|e| to_py(py, e))?,
-                )
-            }
+            2 => Engine::D2(mpsflow_core::Simulation::from_description(&description, dt, &given).map_err(|e| to_py(py, e))?),
+            3 => Engine::D3(mpsflow_core::Simulation::from_description(&description, dt, &given).map_err(|e| to_py(py, e))?),
             other => return Err(invalid("dim", other, "2 or 3")),
         };
         Ok(Simulation { engine })

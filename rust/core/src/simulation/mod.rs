@@ -27,12 +27,13 @@ use crate::health;
 use crate::kernel::KernelConstants;
 use crate::neighbors::NeighborList;
 use crate::operators::Stencil;
+use crate::options::{OptionValue, python_float};
 use crate::parameters::Parameters;
 use crate::particles::{Kind, Particles};
 use crate::pressure::PressureScheme;
 use crate::pressure::scheme::scheme_for;
 use crate::pressure::solver::SolveStats;
-use crate::scene::Scene;
+use crate::scene::{Scene, SceneDescription};
 use buffers::StepBuffers;
 use nalgebra::SVector;
 use rollback::Rollback;
@@ -115,6 +116,38 @@ struct OpenBoundaries<const D: usize> {
 }
 
 impl<const D: usize> Simulation<D> {
+    /// A simulation of a scene description with options by name — what `mpsflow.Simulation`
+    /// makes. The options are resolved first ([`Parameters::from_options`]: preset, overrides,
+    /// rules), then the rules that tie them to the scene — wall layers that cover the largest
+    /// effective radius, porous options only in a scene with porous zones — then the scene is
+    /// built ([`SceneDescription::build`]) and the simulation made ([`Simulation::new`]).
+    pub fn from_description<S: AsRef<str>>(description: &SceneDescription, dt: f64, options: &[(S, OptionValue)]) -> Result<Self> {
+        let params = Parameters::<D>::from_options(dt, options)?;
+        let radius = params.radii.number_density_radius.max(params.radii.laplacian_radius);
+        let layers = (radius - 1e-9).ceil() as usize;
+        if description.wall_layers < layers {
+            return Err(MpsError::invalid(
+                "wall_layers",
+                description.wall_layers,
+                format!("at least {layers} layers to cover the effective radius {} l0", python_float(radius)),
+            ));
+        }
+        if description.zones.is_empty() {
+            let porous = Parameters::<D>::OPTIONS.iter().filter(|o| o.group == "porous").map(|o| o.name);
+            let mut given: Vec<(&str, &OptionValue)> =
+                options.iter().map(|(n, v)| (n.as_ref(), v)).filter(|(n, _)| porous.clone().any(|p| p == *n)).collect();
+            given.sort_by_key(|(n, _)| *n);
+            if let Some((name, value)) = given.first() {
+                return Err(MpsError::invalid(
+                    *name,
+                    value,
+                    "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs",
+                ));
+            }
+        }
+        Simulation::new(description.build()?, params)
+    }
+
     /// Validates the scene and parameters and prepares the step. When `params.health.speed_limit`
     /// is 0 it is set to 10× the scene's velocity scale: the free-fall speed over the domain's
     /// height `√(2 g H)` plus `√(2 f L)` for a body force over the domain's length.
