@@ -196,6 +196,47 @@ pub struct Requires {
     pub otherwise: Option<&'static str>,
 }
 
+/// An interval of numbers, each end open or closed; a value in it is finite.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Interval {
+    pub lo: f64,
+    pub lo_closed: bool,
+    pub hi: f64,
+    pub hi_closed: bool,
+}
+
+impl Interval {
+    /// `[lo, hi]`.
+    pub const fn closed(lo: f64, hi: f64) -> Self {
+        Interval { lo, lo_closed: true, hi, hi_closed: true }
+    }
+    /// `(lo, hi)`.
+    pub const fn open(lo: f64, hi: f64) -> Self {
+        Interval { lo, lo_closed: false, hi, hi_closed: false }
+    }
+    /// `(lo, hi]`.
+    pub const fn open_closed(lo: f64, hi: f64) -> Self {
+        Interval { lo, lo_closed: false, hi, hi_closed: true }
+    }
+    /// `(0, ∞)`: finite and > 0.
+    pub const POSITIVE: Interval = Interval { lo: 0.0, lo_closed: false, hi: f64::INFINITY, hi_closed: false };
+    /// `[0, ∞)`: finite and ≥ 0.
+    pub const NON_NEGATIVE: Interval = Interval { lo: 0.0, lo_closed: true, hi: f64::INFINITY, hi_closed: false };
+
+    /// Whether `x` is finite and inside.
+    pub fn contains(&self, x: f64) -> bool {
+        x.is_finite()
+            && (if self.lo_closed { x >= self.lo } else { x > self.lo })
+            && (if self.hi_closed { x <= self.hi } else { x < self.hi })
+    }
+}
+
+/// `o` with the range `r` (for the entries the macros make).
+const fn ranged<const D: usize>(mut o: OptionSpec<D>, r: Interval) -> OptionSpec<D> {
+    o.range = Some(r);
+    o
+}
+
 /// One option: the schema's entry, with its getter and setter on [`Parameters`].
 pub struct OptionSpec<const D: usize> {
     /// The flat keyword (`Simulation(**options)`, `[numerics]` of a scene file).
@@ -209,6 +250,9 @@ pub struct OptionSpec<const D: usize> {
     /// One line on what it sets.
     pub doc: &'static str,
     pub requires: Option<Requires>,
+    /// The interval a number must lie in ([`Parameters::validate`] checks it and refuses a value
+    /// outside with `allowed` as the message); `None` for options without a range.
+    pub range: Option<Interval>,
     /// Its value in `p` (`None`: not in use, e.g. the mixed weight of another source term).
     get: fn(&Parameters<D>) -> Option<OptionValue>,
     /// Sets it in `p`; `v` is of the option's type (see [`OptionSpec::set`]).
@@ -276,6 +320,7 @@ macro_rules! float_option {
             allowed: $allowed,
             doc: $doc,
             requires: None,
+            range: None,
             get: |p| Some(OptionValue::Float(p.$($field).+)),
             put: |p, v| {
                 p.$($field).+ = v.float($name)?;
@@ -294,6 +339,7 @@ macro_rules! count_option {
             allowed: $allowed,
             doc: $doc,
             requires: None,
+            range: None,
             get: |p| Some(count_value(p.$($field).+)),
             put: |p, v| {
                 p.$($field).+ = v.count($name)?;
@@ -312,6 +358,7 @@ macro_rules! bool_option {
             allowed: "True or False",
             doc: $doc,
             requires: None,
+            range: None,
             get: |p| Some(OptionValue::Bool(p.$($field).+)),
             put: |p, v| {
                 p.$($field).+ = v.flag($name)?;
@@ -330,6 +377,7 @@ macro_rules! vector_option {
             allowed: "finite components, one per axis",
             doc: $doc,
             requires: None,
+            range: None,
             get: |p| Some(OptionValue::Vector(p.$($field).+.as_slice().to_vec())),
             put: |p, v| {
                 p.$($field).+ = v.vector($name)?;
@@ -376,50 +424,69 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "The preset the other options change: its values are the defaults.",
             requires: None,
+            range: None,
             get: |_| None,
             put: |p, v| {
                 *p = Parameters::preset(v.text("formulation")?, p.time.dt).expect("a name of FORMULATIONS");
                 Ok(())
             },
         },
-        float_option!("density", "fluid", "a finite value > 0", "Water density ρ [kg/m³].", fluid.density),
-        float_option!("viscosity", "fluid", "a finite value ≥ 0", "Kinematic viscosity ν [m²/s].", fluid.viscosity),
+        ranged(float_option!("density", "fluid", "a finite value > 0", "Water density ρ [kg/m³].", fluid.density), Interval::POSITIVE),
+        ranged(
+            float_option!("viscosity", "fluid", "a finite value ≥ 0", "Kinematic viscosity ν [m²/s].", fluid.viscosity),
+            Interval::NON_NEGATIVE,
+        ),
         vector_option!("gravity", "fluid", "Gravitational acceleration [m/s², one component per axis].", fluid.gravity),
         vector_option!("body_force", "fluid", "Body force per unit mass [m/s²] (drives periodic flows: f = g i).", fluid.body_force),
-        float_option!(
-            "number_density_radius",
-            "radii",
-            RADIUS,
-            "Effective radius of number density and gradient [spacings].",
-            radii.number_density_radius
+        ranged(
+            float_option!(
+                "number_density_radius",
+                "radii",
+                RADIUS,
+                "Effective radius of number density and gradient [spacings].",
+                radii.number_density_radius
+            ),
+            Interval::closed(1.0, 6.0),
         ),
-        float_option!(
-            "laplacian_radius",
-            "radii",
-            RADIUS,
-            "Effective radius of the Laplacian (viscosity, pressure equation) [spacings].",
-            radii.laplacian_radius
+        ranged(
+            float_option!(
+                "laplacian_radius",
+                "radii",
+                RADIUS,
+                "Effective radius of the Laplacian (viscosity, pressure equation) [spacings].",
+                radii.laplacian_radius
+            ),
+            Interval::closed(1.0, 6.0),
         ),
-        float_option!(
-            "surface_threshold",
-            "pressure",
-            "β in (0, 1)",
-            "β of eq. (13): free surface where n* < β n0.",
-            pressure.surface_threshold
+        ranged(
+            float_option!(
+                "surface_threshold",
+                "pressure",
+                "β in (0, 1)",
+                "β of eq. (13): free surface where n* < β n0.",
+                pressure.surface_threshold
+            ),
+            Interval::open(0.0, 1.0),
         ),
-        float_option!(
-            "relaxation",
-            "pressure",
-            "a value in (0, 1]",
-            "Relaxation coefficient of eq. (12)'s source term.",
-            pressure.relaxation
+        ranged(
+            float_option!(
+                "relaxation",
+                "pressure",
+                "a value in (0, 1]",
+                "Relaxation coefficient of eq. (12)'s source term.",
+                pressure.relaxation
+            ),
+            Interval::open_closed(0.0, 1.0),
         ),
-        float_option!(
-            "compressibility",
-            "pressure",
-            "a finite value ≥ 0",
-            "Compressibility α [1/Pa], ρα/Δt² on the pressure equation's diagonal.",
-            pressure.compressibility
+        ranged(
+            float_option!(
+                "compressibility",
+                "pressure",
+                "a finite value ≥ 0",
+                "Compressibility α [1/Pa], ρα/Δt² on the pressure equation's diagonal.",
+                pressure.compressibility
+            ),
+            Interval::NON_NEGATIVE,
         ),
         OptionSpec {
             name: "source_term",
@@ -428,6 +495,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Source of the pressure equation: eq. (12)'s number density, or mixed with the velocity divergence.",
             requires: None,
+            range: None,
             get: |p| match p.pressure.source_term {
                 SourceTerm::NumberDensity => name("number_density"),
                 SourceTerm::Mixed { .. } => name("mixed"),
@@ -450,6 +518,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "a value in [0, 1]",
             doc: "Weight of the density deviation in the mixed source term (ignored with another source term).",
             requires: Some(Requires { option: "source_term", value: "mixed", otherwise: None }),
+            range: Some(Interval::closed(0.0, 1.0)),
             get: |p| match p.pressure.source_term {
                 SourceTerm::Mixed { weight } => Some(OptionValue::Float(weight)),
                 SourceTerm::NumberDensity => None,
@@ -474,6 +543,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "φ̂_i of the gradient model, eq. (5): the particle's own pressure or its neighbours' minimum.",
             requires: None,
+            range: None,
             get: |p| name(if p.pressure.gradient == GradientReference::Own { "own" } else { "min" }),
             put: |p, v| {
                 p.pressure.gradient =
@@ -497,6 +567,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "The pressure equation and force (with 'constraint' the preconditioner is IC(0) unless one is chosen).",
             requires: None,
+            range: None,
             get: |p| match p.pressure.pressure_model {
                 PressureModel::Laplacian => name("laplacian"),
                 PressureModel::Constraint { .. } => name("constraint"),
@@ -525,6 +596,7 @@ impl<const D: usize> Parameters<D> {
                 value: "constraint",
                 otherwise: Some("only with pressure_model='constraint' (the Laplacian model has no blend)"),
             }),
+            range: Some(Interval::open_closed(0.0, 1.0)),
             get: |p| match p.pressure.pressure_model {
                 PressureModel::Constraint { laplacian_blend, .. } => Some(OptionValue::Float(laplacian_blend)),
                 PressureModel::Laplacian => None,
@@ -543,6 +615,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Weight of the constraint's number density.",
             requires: Some(Requires { option: "pressure_model", value: "constraint", otherwise: Some(WITH_CONSTRAINT) }),
+            range: None,
             get: |p| match p.pressure.pressure_model {
                 PressureModel::Constraint { weight, .. } => name(if weight == ConstraintWeight::Smooth { "smooth" } else { "mps" }),
                 PressureModel::Laplacian => None,
@@ -562,6 +635,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "True or False",
             doc: "Collision model between close particles (MPS-Basic).",
             requires: None,
+            range: None,
             get: |p| Some(OptionValue::Bool(p.stabilisation.collision.is_some())),
             put: |p, v| {
                 p.stabilisation.collision = v.flag("collision")?.then(|| collision_or_default(p));
@@ -575,6 +649,7 @@ impl<const D: usize> Parameters<D> {
             allowed: COLLISION_DISTANCE,
             doc: "Collision distance between fluid particles [spacings].",
             requires: WITH_COLLISION,
+            range: Some(Interval::open(0.0, 1.0)),
             get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.distance_ratio)),
             put: |p, v| {
                 let d = v.float("collision_distance")?;
@@ -589,6 +664,7 @@ impl<const D: usize> Parameters<D> {
             allowed: COLLISION_DISTANCE,
             doc: "Collision distance between water and wall particles [spacings].",
             requires: WITH_COLLISION,
+            range: Some(Interval::open(0.0, 1.0)),
             get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.wall_distance_ratio)),
             put: |p, v| {
                 let d = v.float("wall_collision_distance")?;
@@ -603,6 +679,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "a value in [0, 1]",
             doc: "Coefficient of restitution of a collision.",
             requires: WITH_COLLISION,
+            range: Some(Interval::closed(0.0, 1.0)),
             get: |p| p.stabilisation.collision.map(|c| OptionValue::Float(c.restitution)),
             put: |p, v| {
                 let e = v.float("restitution")?;
@@ -610,12 +687,15 @@ impl<const D: usize> Parameters<D> {
                 Ok(())
             },
         },
-        float_option!(
-            "shifting",
-            "stabilisation",
-            "a coefficient A in [0, 100] (0: off)",
-            "Particle shifting coefficient A of Lind et al. (2012).",
-            stabilisation.shifting
+        ranged(
+            float_option!(
+                "shifting",
+                "stabilisation",
+                "a coefficient A in [0, 100] (0: off)",
+                "Particle shifting coefficient A of Lind et al. (2012).",
+                stabilisation.shifting
+            ),
+            Interval::closed(0.0, 100.0),
         ),
         OptionSpec {
             name: "preconditioner",
@@ -624,6 +704,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Preconditioner of the pressure solver's CG.",
             requires: None,
+            range: None,
             get: |p| match p.solver.preconditioner {
                 Preconditioner::Jacobi => name("jacobi"),
                 Preconditioner::IncompleteCholesky => name("ic0"),
@@ -649,32 +730,36 @@ impl<const D: usize> Parameters<D> {
             allowed: "a relaxation ω in [0, 1]",
             doc: "Relaxation ω of MIC(0); given, it makes the preconditioner MIC(0) whatever the preconditioner.",
             requires: None,
+            range: Some(Interval::closed(0.0, 1.0)),
             get: |p| match p.solver.preconditioner {
                 Preconditioner::ModifiedIncompleteCholesky { omega } => Some(OptionValue::Float(omega)),
                 _ => None,
             },
             put: |p, v| {
                 let omega = v.float("mic_omega")?;
-                if !(0.0..=1.0).contains(&omega) {
-                    return Err(MpsError::invalid("mic_omega", omega, "a relaxation ω in [0, 1]"));
-                }
                 p.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega };
                 Ok(())
             },
         },
-        float_option!(
-            "cg_tolerance",
-            "solver",
-            "a relative tolerance in (0, 1)",
-            "CG stops when ‖b − A p‖ ≤ tolerance ‖b‖.",
-            solver.rel_tolerance
+        ranged(
+            float_option!(
+                "cg_tolerance",
+                "solver",
+                "a relative tolerance in (0, 1)",
+                "CG stops when ‖b − A p‖ ≤ tolerance ‖b‖.",
+                solver.rel_tolerance
+            ),
+            Interval::open(0.0, 1.0),
         ),
-        count_option!(
-            "cg_max_iterations",
-            "solver",
-            "from 1 to 100000",
-            "The most CG iterations per pressure solve.",
-            solver.max_iterations
+        ranged(
+            count_option!(
+                "cg_max_iterations",
+                "solver",
+                "from 1 to 100000",
+                "The most CG iterations per pressure solve.",
+                solver.max_iterations
+            ),
+            Interval::closed(1.0, MAX_CG_ITERATIONS as f64),
         ),
         OptionSpec {
             name: "cg_kernel",
@@ -683,6 +768,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Implementation of the CG iteration (the same method).",
             requires: None,
+            range: None,
             get: |p| name(if p.solver.kernel == CgKernel::Faer { "faer" } else { "fused" }),
             put: |p, v| {
                 p.solver.kernel = if v.text("cg_kernel")? == "faer" { CgKernel::Faer } else { CgKernel::Fused };
@@ -696,6 +782,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Integration of the Forchheimer resistance.",
             requires: None,
+            range: None,
             get: |p| name(if p.porous.resistance == Resistance::Explicit { "explicit" } else { "semi_implicit" }),
             put: |p, v| {
                 p.porous.resistance = if v.text("resistance")? == "explicit" { Resistance::Explicit } else { Resistance::SemiImplicit };
@@ -710,6 +797,7 @@ impl<const D: usize> Parameters<D> {
             allowed: "",
             doc: "Form of the pressure equation in porous zones.",
             requires: None,
+            range: None,
             get: |p| name(if p.porous.porous_pressure == PorousPressure::HarmonicMean { "harmonic" } else { "local" }),
             put: |p, v| {
                 p.porous.porous_pressure =
@@ -717,40 +805,55 @@ impl<const D: usize> Parameters<D> {
                 Ok(())
             },
         },
-        float_option!(
-            "resistance_gravity",
-            "porous",
-            "a finite value > 0",
-            "g in the resistance terms a g u + b g u|u| [m/s²].",
-            porous.resistance_gravity
+        ranged(
+            float_option!(
+                "resistance_gravity",
+                "porous",
+                "a finite value > 0",
+                "g in the resistance terms a g u + b g u|u| [m/s²].",
+                porous.resistance_gravity
+            ),
+            Interval::POSITIVE,
         ),
-        float_option!(
-            "speed_limit",
-            "health",
-            "a finite value ≥ 0",
-            "Largest healthy speed [m/s] (0: 10× the scene's velocity scale).",
-            health.speed_limit
+        ranged(
+            float_option!(
+                "speed_limit",
+                "health",
+                "a finite value ≥ 0",
+                "Largest healthy speed [m/s] (0: 10× the scene's velocity scale).",
+                health.speed_limit
+            ),
+            Interval::NON_NEGATIVE,
         ),
-        float_option!(
-            "max_courant",
-            "health",
-            "a finite value > 0",
-            "Largest healthy displacement in one step [spacings].",
-            health.max_courant
+        ranged(
+            float_option!(
+                "max_courant",
+                "health",
+                "a finite value > 0",
+                "Largest healthy displacement in one step [spacings].",
+                health.max_courant
+            ),
+            Interval::POSITIVE,
         ),
-        float_option!(
-            "neighbor_skin",
-            "parallel",
-            "a value in spacings within [0, 2]",
-            "Extra radius of the neighbour lists [spacings].",
-            parallel.neighbor_skin
+        ranged(
+            float_option!(
+                "neighbor_skin",
+                "parallel",
+                "a value in spacings within [0, 2]",
+                "Extra radius of the neighbour lists [spacings].",
+                parallel.neighbor_skin
+            ),
+            Interval::closed(0.0, 2.0),
         ),
-        count_option!(
-            "threads",
-            "parallel",
-            "a number of worker threads from 0 (all cores) to 1024",
-            "Worker threads (0: all cores).",
-            parallel.threads
+        ranged(
+            count_option!(
+                "threads",
+                "parallel",
+                "a number of worker threads from 0 (all cores) to 1024",
+                "Worker threads (0: all cores).",
+                parallel.threads
+            ),
+            Interval::closed(0.0, MAX_THREADS as f64),
         ),
         count_option!(
             "parallel_threshold",
@@ -759,12 +862,15 @@ impl<const D: usize> Parameters<D> {
             "Loops run in parallel only above this particle count.",
             parallel.parallel_threshold
         ),
-        float_option!(
-            "courant",
-            "time",
-            "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt",
-            "Adaptive time step's Courant number C (0: Δt fixed).",
-            time.courant
+        ranged(
+            float_option!(
+                "courant",
+                "time",
+                "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt",
+                "Adaptive time step's Courant number C (0: Δt fixed).",
+                time.courant
+            ),
+            Interval::closed(0.0, 1.0),
         ),
     ];
 
@@ -842,6 +948,44 @@ mod tests {
     use super::*;
 
     type P = Parameters<2>;
+
+    /// Every ranged option, set just outside its interval (and at a closed end), is refused by
+    /// `validate` naming it with the schema's `allowed` (and a closed end is accepted): the
+    /// ranges in the schema are the ranges the engine enforces.
+    #[test]
+    fn validate_enforces_each_options_interval() {
+        for o in P::OPTIONS.iter().filter(|o| o.range.is_some()) {
+            let r = o.range.unwrap();
+            let mut base = P::standard(1e-3);
+            // switch on what the option needs (collision is on in "standard")
+            match o.name {
+                "mixed_source_weight" => base.pressure.source_term = SourceTerm::Mixed { weight: 0.01 },
+                "laplacian_blend" => base.use_constraint_pressure(DEFAULT_LAPLACIAN_BLEND),
+                "mic_omega" => base.solver.preconditioner = Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 },
+                _ => {}
+            }
+            assert!(o.get(&base).is_some(), "{} is in use", o.name);
+            let value = |x: f64| if o.kind == OptionKind::Count { OptionValue::Int(x as i64) } else { OptionValue::Float(x) };
+            let outside = [r.lo - 1.0, if r.hi.is_finite() { r.hi + 1.0 } else { f64::NAN }];
+            for x in outside.into_iter().chain((!r.lo_closed).then_some(r.lo)).filter(|x| o.kind != OptionKind::Count || x.is_finite()) {
+                let mut p = base.clone();
+                if o.set(&mut p, &value(x)).is_err() {
+                    continue; // refused by its type already (a negative count)
+                }
+                match p.validate() {
+                    Err(MpsError::InvalidParameter { name, allowed, .. }) => {
+                        assert_eq!((name.as_str(), allowed.as_str()), (o.name, o.allowed))
+                    }
+                    other => panic!("{} = {x}: {other:?}", o.name),
+                }
+            }
+            if r.lo_closed {
+                let mut p = base.clone();
+                o.set(&mut p, &value(r.lo)).unwrap();
+                assert!(p.validate().is_ok(), "{} = {} (its closed end)", o.name, r.lo);
+            }
+        }
+    }
 
     fn opts(list: &[(&str, OptionValue)]) -> Result<P> {
         P::from_options(1e-3, list)

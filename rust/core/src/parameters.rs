@@ -7,6 +7,7 @@ use crate::effects::porous::Resistance;
 use crate::error::{MpsError, Result};
 use crate::health::HealthLimits;
 use crate::operators::GradientReference;
+use crate::options::OptionValue;
 use crate::pressure::solver::{CgKernel, Preconditioner, SolverOptions};
 use crate::pressure::{PorousPressure, PressureModel, SourceTerm};
 use nalgebra::SVector;
@@ -258,97 +259,39 @@ impl<const D: usize> Parameters<D> {
         self.solver.preconditioner = Preconditioner::IncompleteCholesky;
     }
 
-    /// Checks every parameter; the error names it, its value and what is allowed.
+    /// Checks every parameter; the error names it, its value and what is allowed. Each number
+    /// with a range is checked against its option's [`crate::options::Interval`] (in the order of
+    /// [`Parameters::OPTIONS`], the message the schema's `allowed`); what remains here are the
+    /// rules no single option's range states.
     pub fn validate(&self) -> Result<()> {
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 { Ok(()) } else { Err(MpsError::invalid(name, v, "a finite value > 0")) }
-        };
-        let non_negative = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 { Ok(()) } else { Err(MpsError::invalid(name, v, "a finite value ≥ 0")) }
-        };
-        positive("dt", self.time.dt)?;
-        positive("density", self.fluid.density)?;
-        non_negative("viscosity", self.fluid.viscosity)?;
+        if !(self.time.dt.is_finite() && self.time.dt > 0.0) {
+            return Err(MpsError::invalid("dt", self.time.dt, "a finite value > 0"));
+        }
+        for o in Self::OPTIONS {
+            let (Some(range), Some(value)) = (o.range, o.get(self)) else { continue };
+            let x = match value {
+                OptionValue::Float(x) => x,
+                OptionValue::Int(i) => i as f64,
+                _ => continue,
+            };
+            if !range.contains(x) {
+                return Err(MpsError::invalid(o.name, value, o.allowed));
+            }
+        }
         for (name, v) in [("gravity", &self.fluid.gravity), ("body_force", &self.fluid.body_force)] {
             if v.iter().any(|x| !x.is_finite()) {
                 return Err(MpsError::invalid(name, format!("{:?}", v.as_slice()), "finite components"));
             }
         }
-        for (name, r) in [("number_density_radius", self.radii.number_density_radius), ("laplacian_radius", self.radii.laplacian_radius)] {
-            if !(r.is_finite() && (1.0..=6.0).contains(&r)) {
-                return Err(MpsError::invalid(name, r, "a radius in spacings within [1, 6] (it must reach the nearest neighbours)"));
-            }
-        }
-        if !(self.pressure.surface_threshold > 0.0 && self.pressure.surface_threshold < 1.0) {
-            return Err(MpsError::invalid("surface_threshold", self.pressure.surface_threshold, "β in (0, 1)"));
-        }
-        if !(self.pressure.relaxation > 0.0 && self.pressure.relaxation <= 1.0) {
-            return Err(MpsError::invalid("relaxation", self.pressure.relaxation, "a value in (0, 1]"));
-        }
-        non_negative("compressibility", self.pressure.compressibility)?;
-        positive("resistance_gravity", self.porous.resistance_gravity)?;
-        if !(self.time.courant.is_finite() && (0.0..=1.0).contains(&self.time.courant)) {
+        if matches!(self.pressure.pressure_model, PressureModel::Constraint { .. }) && self.pressure.gradient_correction {
             return Err(MpsError::invalid(
-                "courant",
-                self.time.courant,
-                "a Courant number in (0, 1] for an adaptive step, or 0 for a fixed Δt",
+                "gradient_correction",
+                "True",
+                "False with pressure_model='constraint' (its force is the constraint's gradient, which a correction would no longer be)",
             ));
-        }
-        if !(self.stabilisation.shifting.is_finite() && (0.0..=100.0).contains(&self.stabilisation.shifting)) {
-            return Err(MpsError::invalid("shifting", self.stabilisation.shifting, "a coefficient A in [0, 100] (0: off)"));
-        }
-        if let SourceTerm::Mixed { weight } = self.pressure.source_term {
-            if !(weight.is_finite() && (0.0..=1.0).contains(&weight)) {
-                return Err(MpsError::invalid("mixed_source_weight", weight, "a value in [0, 1]"));
-            }
-        }
-        if let PressureModel::Constraint { laplacian_blend, .. } = self.pressure.pressure_model {
-            if !(laplacian_blend > 0.0 && laplacian_blend <= 1.0) {
-                return Err(MpsError::invalid(
-                    "laplacian_blend",
-                    laplacian_blend,
-                    "a fraction in (0, 1] (0 would leave the constraint's odd-even pressure mode without stiffness)",
-                ));
-            }
-            if self.pressure.gradient_correction {
-                return Err(MpsError::invalid(
-                    "gradient_correction",
-                    "True",
-                    "False with pressure_model='constraint' (its force is the constraint's gradient, which a correction would no longer be)",
-                ));
-            }
-        }
-        if let Some(c) = self.stabilisation.collision {
-            if !(c.distance_ratio > 0.0 && c.distance_ratio < 1.0) {
-                return Err(MpsError::invalid("collision_distance", c.distance_ratio, "a multiple of the spacing in (0, 1)"));
-            }
-            if !(c.wall_distance_ratio > 0.0 && c.wall_distance_ratio < 1.0) {
-                return Err(MpsError::invalid("wall_collision_distance", c.wall_distance_ratio, "a multiple of the spacing in (0, 1)"));
-            }
-            if !(0.0..=1.0).contains(&c.restitution) {
-                return Err(MpsError::invalid("restitution", c.restitution, "a value in [0, 1]"));
-            }
-        }
-        if !(self.solver.rel_tolerance > 0.0 && self.solver.rel_tolerance < 1.0) {
-            return Err(MpsError::invalid("cg_tolerance", self.solver.rel_tolerance, "a relative tolerance in (0, 1)"));
         }
         if self.solver.preconditioner == Preconditioner::TwoLevel && self.solver.kernel == CgKernel::Faer {
             return Err(MpsError::invalid("cg_kernel", "faer", "'fused' with preconditioner='two_level' (faer's CG has no deflation)"));
-        }
-        if !(1..=MAX_CG_ITERATIONS).contains(&self.solver.max_iterations) {
-            return Err(MpsError::invalid("cg_max_iterations", self.solver.max_iterations, format!("from 1 to {MAX_CG_ITERATIONS}")));
-        }
-        non_negative("speed_limit", self.health.speed_limit)?;
-        positive("max_courant", self.health.max_courant)?;
-        if self.parallel.threads > MAX_THREADS {
-            return Err(MpsError::invalid(
-                "threads",
-                self.parallel.threads,
-                format!("a number of worker threads from 0 (all cores) to {MAX_THREADS}"),
-            ));
-        }
-        if !(self.parallel.neighbor_skin.is_finite() && (0.0..=2.0).contains(&self.parallel.neighbor_skin)) {
-            return Err(MpsError::invalid("neighbor_skin", self.parallel.neighbor_skin, "a value in spacings within [0, 2]"));
         }
         Ok(())
     }
