@@ -12,7 +12,10 @@ from .commands import MODULES
 
 
 def parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     top = argparse.ArgumentParser(prog="mpsflow", description=__doc__)
+    top.add_argument("--version", action="version", version=f"mpsflow {__version__}")
     sub = top.add_subparsers(dest="command", metavar="COMMAND")
     for name in MODULES:
         module = importlib.import_module(f"mpsflow.commands.{name}")
@@ -25,7 +28,7 @@ def parser() -> argparse.ArgumentParser:
 def main(argv: Optional[list[str]] = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     top = parser()
-    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help")):
+    if not argv or (argv[0].startswith("-") and argv[0] not in ("-h", "--help", "--version")):
         argv = ["seepage", *argv]  # the main job
     args = top.parse_args(argv)
     result = args.func(args)

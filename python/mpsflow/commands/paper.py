@@ -21,6 +21,8 @@ import argparse
 import os
 import time
 
+from . import medium_name
+
 NAME = "paper"
 HELP = "the paper's seepage study: u(i) for each medium to steady state, Figs. 5-7 and Table 4"
 
@@ -28,7 +30,12 @@ HELP = "the paper's seepage study: u(i) for each medium to steady state, Figs. 5
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     from ..studies.paper import DEFAULT_H2, MEDIA
 
-    parser.add_argument("--medium", choices=list(MEDIA), action="append", help="medium to run (repeatable; default: all three)")
+    parser.add_argument(
+        "--medium",
+        type=medium_name(list(MEDIA)),
+        action="append",
+        help=f"medium to run: {', '.join(MEDIA)} (also written gravel_1; repeatable; default: all three)",
+    )
     parser.add_argument(
         "--h2", type=float, nargs="+", default=list(DEFAULT_H2), help=f"inflow depths [m] (default {' '.join(map(str, DEFAULT_H2))})"
     )

@@ -13,13 +13,18 @@ import numpy as np
 
 import mpsflow as mf
 
+from . import medium_name
+
 NAME = "seepage"
 HELP = "the main job: one run of the paper's seepage case, printed and plotted (the default)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--h2", type=float, default=0.25, help="water depth held at the inflow end [m] (default 0.25)")
-    parser.add_argument("--medium", choices=["gravel_1", "gravel_2", "glass_beads"], default="gravel_1")
+    names = ["gravel_1", "gravel_2", "glass_beads"]
+    parser.add_argument(
+        "--medium", type=medium_name(names), default="gravel_1", help=f"{', '.join(names)} (also written gravel1; default gravel_1)"
+    )
     parser.add_argument("--spacing", type=float, default=0.01, help="particle spacing l0 [m] (default 0.01, as in the paper)")
     parser.add_argument("--until", type=float, default=20.0, help="simulated time [s] (default 20)")
     parser.add_argument("--plot", default="mpsflow-seepage.png", help="where to write the plot")
