@@ -837,6 +837,23 @@ mod tests {
         }
     }
 
+    /// Solves `a x = b` with the two-level preconditioner and checks that it fails at the coarse
+    /// pivot of the aggregate of row `lone`, naming that aggregate and its first row.
+    fn assert_coarse_pivot_named(a: &SymmetricCsr, b: &[f64], lone: usize) {
+        let mut workspace = Workspace::default();
+        let mut x = vec![0.0; b.len()];
+        let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
+        let err = solve_with(&mut workspace, a, b, &mut x, &options, false).unwrap_err();
+        let aggregates = workspace.deflation.aggregates();
+        let aggregate = aggregates[lone] as usize;
+        let first = aggregates.iter().position(|&k| k as usize == aggregate);
+        assert_eq!(
+            err,
+            SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
+            "row {lone}"
+        );
+    }
+
     /// The same on a 2-D five-point Laplacian of 120 × 120 unknowns (a coarse matrix of thousands
     /// of aggregates).
     #[test]
@@ -859,18 +876,7 @@ mod tests {
             let mut diagonal = vec![4.01; n];
             diagonal[lone] = -40.0;
             let a = matrix(&diagonal, &couplings);
-            let mut workspace = Workspace::default();
-            let mut x = vec![0.0; n];
-            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
-            let err = solve_with(&mut workspace, &a, &vec![1.0; n], &mut x, &options, false).unwrap_err();
-            let aggregates = workspace.deflation.aggregates();
-            let aggregate = aggregates[lone] as usize;
-            let first = aggregates.iter().position(|&k| k as usize == aggregate);
-            assert_eq!(
-                err,
-                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
-                "row {lone}"
-            );
+            assert_coarse_pivot_named(&a, &vec![1.0; n], lone);
         }
     }
 
@@ -886,18 +892,7 @@ mod tests {
             let at = ptr[lone] + a3.diagonal_position(lone);
             val[at] = -1e3 * val[at].abs();
             let a = SymmetricCsr::from_parts(n, ptr, idx, val);
-            let mut workspace = Workspace::default();
-            let mut x = vec![0.0; n];
-            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
-            let err = solve_with(&mut workspace, &a, &b3, &mut x, &options, false).unwrap_err();
-            let aggregates = workspace.deflation.aggregates();
-            let aggregate = aggregates[lone] as usize;
-            let first = aggregates.iter().position(|&k| k as usize == aggregate);
-            assert_eq!(
-                err,
-                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
-                "row {lone}"
-            );
+            assert_coarse_pivot_named(&a, &b3, lone);
         }
     }
 
