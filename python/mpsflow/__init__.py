@@ -14,7 +14,7 @@ from .media import Medium
 from .probes import Probe, steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
 from .scenefile import Case
-from .simulation import Simulation
+from .simulation import Simulation, option_schema
 from .sweep import sweep
 
 __all__ = [
@@ -43,5 +43,6 @@ __all__ = [
     "output",
     "plots",
     "sweep",
+    "option_schema",
 ]
 __version__ = "0.1.0"
