@@ -342,9 +342,9 @@ class Simulation:
             bar_total, unit, desc = total, "step", "mpsflow"
         bar = None
         if progress:
-            from tqdm.auto import tqdm
+            from .progress import bar as progress_bar
 
-            bar = tqdm(total=bar_total, unit=unit, desc=desc, leave=True)
+            bar = progress_bar(total=bar_total, unit=unit, desc=desc, leave=True)
         try:
             while not finished():
                 advanced = advance()

@@ -296,9 +296,9 @@ def sweep(
 
     bar = None
     if progress and todo:
-        from tqdm.auto import tqdm
+        from .progress import bar as progress_bar
 
-        bar = tqdm(total=len(todo), unit="case", desc="sweep")
+        bar = progress_bar(total=len(todo), unit="case", desc="sweep")
     try:
         if not todo:
             pass

@@ -78,9 +78,9 @@ def main(args: argparse.Namespace) -> None:
     )
     sweep = None
     if not args.quiet:
-        from tqdm.auto import tqdm
+        from ..progress import bar
 
-        sweep = tqdm(total=len(todo), unit="run", desc="sweep", position=0)
+        sweep = bar(total=len(todo), unit="run", desc="sweep", position=0)
     start = time.perf_counter()
     try:
         for medium, h2 in todo:

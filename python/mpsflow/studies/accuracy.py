@@ -365,9 +365,9 @@ def accuracy_study(
     bar = None
     unique = list(dict.fromkeys(_key(r["case"], r["settings"]) for r in runs))
     if progress:
-        from tqdm.auto import tqdm
+        from ..progress import bar as progress_bar
 
-        bar = tqdm(total=len(unique), unit="run", desc="study")
+        bar = progress_bar(total=len(unique), unit="run", desc="study")
     rows: list[dict] = []
     start = time.perf_counter()
     try:

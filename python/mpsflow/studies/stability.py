@@ -175,9 +175,9 @@ def stability_study(
     jobs = [(s, c) for s in schemes for c in names if not (c == "seepage steadiness" and schemes[s].get("packing") == "hexagonal")]
     bar = None
     if progress:
-        from tqdm.auto import tqdm
+        from ..progress import bar as progress_bar
 
-        bar = tqdm(total=len(jobs), unit="run", desc="stability")
+        bar = progress_bar(total=len(jobs), unit="run", desc="stability")
     rows = []
     try:
         for scheme, case in jobs:
