@@ -27,3 +27,20 @@ def test_an_unknown_medium_is_refused_listing_the_media(capsys):
 def test_version_is_printed_not_taken_for_an_option_of_the_main_job():
     out = subprocess.run([sys.executable, "-m", "mpsflow", "--version"], capture_output=True, text=True, check=True).stdout
     assert out.strip() == f"mpsflow {mf.__version__}"
+
+
+@pytest.mark.parametrize("command", [[], ["seepage"], ["paper"], ["run"], ["study"]])
+def test_help_is_plain_text(command, capsys):
+    # the descriptions are docstrings: their reST roles and backquotes must not reach the terminal
+    with pytest.raises(SystemExit):
+        parser().parse_args([*command, "--help"])
+    text = capsys.readouterr().out
+    assert "usage: mpsflow" in text
+    for markup in ("``", ":mod:", ":func:", ":class:", ":meth:"):
+        assert markup not in text, markup
+
+
+def test_the_top_help_names_the_main_job_the_readme_names(capsys):
+    with pytest.raises(SystemExit):
+        parser().parse_args(["--help"])
+    assert "mpsflow paper --medium gravel1" in capsys.readouterr().out

@@ -6,13 +6,14 @@ hard cases under each stabilisation scheme (``stability``: see :mod:`mpsflow.stu
 
 Runs each reference case (plane Poiseuille, the porous channel's start-up, the tank at rest, the
 dam-break front, the seepage box) along ladders of single knobs — particle spacing, time step
-(fixed values and a Courant limit), CG tolerance, preconditioner (Jacobi, IC(0), MIC(0); the engine
-has no unpreconditioned CG), Laplacian radius, PPE source scheme and, in the full study, 2-D against
+(fixed values and a Courant limit), CG tolerance, preconditioner (Jacobi, IC(0), MIC(0), two-level;
+the engine has no unpreconditioned CG), Laplacian radius, PPE source scheme and, in the full study, 2-D against
 3-D for the seepage box — each run in its own process, with a progress bar. Written into ``--out``
 (default ``mpsflow-study/``): ``study.csv``, ``study.md``, ``convergence.md`` (observed orders in
 l0 and Δt) and ``accuracy_cost.png`` (error against wall time, log–log, one curve per knob, the
 defaults marked, the Pareto front drawn). ``--quick`` runs fewer, coarser settings (a few minutes);
-the full study takes hours. See :mod:`mpsflow.studies.accuracy`.
+the full study (52 runs) took 768 s on this project's 2-core machine (README, "Accuracy against
+cost"). See :mod:`mpsflow.studies.accuracy`.
 """
 
 from __future__ import annotations
