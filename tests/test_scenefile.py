@@ -7,12 +7,23 @@ import numpy as np
 import pytest
 from mpsflow import scenefile as sf
 
-SHIPPED = ["dam_break", "hydrostatic_tank", "paper_seepage", "poiseuille", "porous_channel", "porous_dam_break"]
+SHIPPED = [
+    "brinkman_channel",
+    "dam_break",
+    "hydrostatic_tank",
+    "paper_seepage",
+    "poiseuille",
+    "porous_channel",
+    "porous_dam_break",
+    "wall_impact",
+]
 
 
-def test_shipped_lists_the_six_cases_as_files():
+def test_shipped_lists_a_file_for_every_case_function():
+    from mpsflow.sweep import case_functions
+
     ships = sf.shipped()
-    assert list(ships) == SHIPPED
+    assert list(ships) == SHIPPED == sorted(case_functions())
     assert all(p.is_file() and p.suffix == ".toml" for p in ships.values())
 
 
