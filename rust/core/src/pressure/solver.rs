@@ -822,18 +822,7 @@ mod tests {
             let mut diagonal = vec![2.01; 40];
             diagonal[lone] = -10.0;
             let a = matrix(&diagonal, &(0..39).map(|i| (i, i + 1, -1.0)).collect::<Vec<_>>());
-            let mut workspace = Workspace::default();
-            let mut x = vec![0.0; 40];
-            let options = SolverOptions { preconditioner: Preconditioner::TwoLevel, ..Default::default() };
-            let err = solve_with(&mut workspace, &a, &[1.0; 40], &mut x, &options, false).unwrap_err();
-            let aggregates = workspace.deflation.aggregates();
-            let aggregate = aggregates[lone] as usize;
-            let first = aggregates.iter().position(|&k| k as usize == aggregate);
-            assert_eq!(
-                err,
-                SolverError::CoarseNotPositiveDefinite { aggregates: workspace.deflation.coarse_size(), aggregate, row: first },
-                "row {lone}"
-            );
+            assert_coarse_pivot_named(&a, &[1.0; 40], lone);
         }
     }
 

@@ -133,13 +133,15 @@ impl<const D: usize> Simulation<D> {
             ));
         }
         if description.zones.is_empty() {
-            let porous = Parameters::<D>::OPTIONS.iter().filter(|o| o.group == "porous").map(|o| o.name);
-            let mut given: Vec<(&str, &OptionValue)> =
-                options.iter().map(|(n, v)| (n.as_ref(), v)).filter(|(n, _)| porous.clone().any(|p| p == *n)).collect();
-            given.sort_by_key(|(n, _)| *n);
-            if let Some((name, value)) = given.first() {
+            // the first, by name, of the porous options given
+            let porous = options
+                .iter()
+                .map(|(n, v)| (n.as_ref(), v))
+                .filter(|(n, _)| Parameters::<D>::option(n).is_some_and(|o| o.group == "porous"))
+                .min_by_key(|(n, _)| *n);
+            if let Some((name, value)) = porous {
                 return Err(MpsError::invalid(
-                    *name,
+                    name,
                     value,
                     "only in a scene with porous zones (add_porous_zone): this scene has none, so no porous resistance runs",
                 ));
