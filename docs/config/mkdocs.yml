@@ -1,8 +1,11 @@
-# The documentation site: `pip install -r` the docs extra (or `pip install '.[docs]'`), then
-# `mkdocs build --strict -f docs/config/mkdocs.yml` writes site/ (git-ignored); `mkdocs serve -f
-# docs/config/mkdocs.yml` previews it. The pages are docs/*.md (this folder holds the config
-# only: mkdocs wants its config outside the pages' folder, and the repository's top level holds
-# no more than the package's own files). .ci/docs builds it in CI, warnings as errors.
+# The documentation site. With the docs extra's packages installed (`pip install '.[docs]'`, or
+# the two packages it lists), `mkdocs build --strict -f docs/config/mkdocs.yml` writes site/
+# (git-ignored) and `mkdocs serve -f docs/config/mkdocs.yml` previews it. The pages are
+# docs/**/*.md; this folder holds only the configuration and its hooks (hooks.py): mkdocs wants
+# its config file outside the pages' folder, and the repository's top level holds no more than
+# the package's own files. .ci/docs builds the site in CI, warnings as errors. The Options page
+# imports mpsflow (hooks.py reads the engine's option schema): build it where the package is
+# installed, or with PYTHONPATH=python after building the extension.
 site_name: mpsflow
 site_description: Free-surface and non-Darcy porous-media flow with the Moving Particle Semi-implicit method
 docs_dir: ..
