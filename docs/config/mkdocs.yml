@@ -52,6 +52,7 @@ nav:
   - Options: options.md
   - What the engine does: engine.md
   - Porous zones and media: porous.md
+  - "Volume-conserving porous model: first attempt": porous/volume_model_attempt.md
   - Results:
       - The paper's seepage study: paper/index.md
       - Table 4: paper/table4.md
