@@ -78,7 +78,7 @@ def test_an_unstable_case_is_recorded_in_its_row_and_the_sweep_goes_on(tmp_path)
 
 def test_scene_files_and_cases_sweep_with_their_probes():
     case = mf.scenefile.load("dam_break")
-    case.scene.spacing, case.until = 0.04, 0.05  # a tiny dam break
+    case.scene.spacing, case.until = 0.03, 0.05  # a tiny dam break (the file's boxes are whole spacings of 0.03 m)
     rows = mf.sweep([case, {"file": "hydrostatic_tank", "until": 0.02}], processes=1)
     assert rows[0]["case"] == "dam_break" and rows[0]["error"] is None
     assert rows[0]["front.front"] == pytest.approx(rows[0]["front"])  # the probe and summary() agree

@@ -84,10 +84,14 @@ class Polygon:
 class Scene:
     """What to simulate: particles on a lattice of spacing ``spacing`` (l0) in ``dim`` dimensions.
 
-    Each particle stands for the cell of side l0 around it: a water box ``[lo, hi]`` holds particles
-    at ``lo + (k + 1/2) l0``. Walls are ``wall_layers`` particles thick (one pressure layer plus
-    dummy layers); the default 4 covers an effective radius of up to 4 l0 (the standard Laplacian
-    radius is 3.1 l0).
+    Each particle stands for the cell of side l0 around it, and a box holds the particles whose
+    cells lie inside it: a water box ``[lo, hi]`` holds particles at ``lo + (k + 1/2) l0`` for
+    ``k < floor((hi - lo) / l0)`` along each axis, so boxes side by side never overlap. A tank's
+    walls are the cells outside its interior, which they cover. A shape thinner than l0 along an
+    axis holds no cell and is refused (an :class:`~mpsflow.InvalidParameterError` naming it by
+    kind and index in :attr:`shapes`, e.g. ``water box 2``). Walls are ``wall_layers`` particles
+    thick (one pressure layer plus dummy layers); the default 4 covers an effective radius of up
+    to 4 l0 (the standard Laplacian radius is 3.1 l0).
 
     ``packing="hexagonal"`` (2-D) puts water and walls alike on one hexagonal lattice with one
     particle per l0² (rows 0.93 l0 apart, particles 1.07 l0 apart along a row, fitted to a periodic

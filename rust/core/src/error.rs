@@ -199,7 +199,7 @@ impl std::fmt::Display for Cause {
 }
 
 /// Everything that can go wrong in the engine.
-#[derive(Debug, Error)]
+#[derive(Debug, Clone, Error)]
 pub enum MpsError {
     /// A parameter or input array is outside what the engine accepts.
     #[error("{name} = {value} is not allowed: {allowed}")]
@@ -213,6 +213,23 @@ impl MpsError {
     /// Shorthand for [`MpsError::InvalidParameter`].
     pub fn invalid(name: impl Into<String>, value: impl std::fmt::Display, allowed: impl Into<String>) -> Self {
         MpsError::InvalidParameter { name: name.into(), value: value.to_string(), allowed: allowed.into() }
+    }
+
+    /// A shape of a scene thinner than one particle spacing along an axis (an
+    /// [`MpsError::InvalidParameter`] naming the shape): each particle stands for the cell of side
+    /// l0 around it and a shape holds the particles whose cells lie inside it, so such a shape
+    /// would hold none. `shape`: what it is (`"water box"`, `"open tank"`, ...), `index`: its place
+    /// in the scene's list of shapes.
+    pub fn thinner_than_spacing(shape: &str, index: usize, axis: usize, size: f64, spacing: f64) -> Self {
+        // to 12 significant digits: 0.105 − 0.1 shows as 0.005
+        let size: f64 = format!("{size:.11e}").parse().unwrap_or(size);
+        MpsError::invalid(
+            format!("{shape} {index}"),
+            format!("{size} m thick along axis {axis}"),
+            format!(
+                "at least one particle spacing ({spacing} m) along every axis: a shape holds the particles whose {spacing} m cells lie inside it"
+            ),
+        )
     }
 }
 

@@ -6,7 +6,7 @@
 //! the binding converts a Python dict into it with no knowledge of its fields, and `build` checks
 //! every list's length against `dim`, naming the field.
 
-use super::{Scene, SceneBuilder};
+use super::{CELL_TOLERANCE, Scene, SceneBuilder};
 use crate::boundaries::open::{Inflow, InflowBuffer, Reservoir};
 use crate::domain::Aabb;
 use crate::effects::porous::{Medium, ZoneShape};
@@ -203,8 +203,18 @@ impl SceneDescription {
         for s in &self.shapes {
             let bx = bounds::<D>("box", &s.lo, &s.hi)?;
             // count the lattice points before making them: a huge box must not exhaust memory
-            let margin = if matches!(s.kind, ShapeKind::Tank | ShapeKind::OpenTank) { 2.0 * self.wall_layers as f64 * l0 } else { 0.0 };
-            total += (0..D).map(|k| ((bx.hi[k] - bx.lo[k] + margin) / l0).ceil().max(0.0)).product::<f64>();
+            // (a box holds its whole cells; a tank's walls cover its interior, wall_layers thick)
+            let tank = matches!(s.kind, ShapeKind::Tank | ShapeKind::OpenTank);
+            total += (0..D)
+                .map(|k| {
+                    let cells = (bx.hi[k] - bx.lo[k]) / l0;
+                    if tank {
+                        (cells - CELL_TOLERANCE).ceil().max(0.0) + 2.0 * self.wall_layers as f64
+                    } else {
+                        (cells + CELL_TOLERANCE).floor().max(0.0)
+                    }
+                })
+                .product::<f64>();
             if total.is_nan() || total > MAX_PARTICLES as f64 {
                 return Err(MpsError::invalid(
                     "scene",
@@ -347,5 +357,16 @@ mod tests {
         d.shapes.push(d.shapes[1].clone());
         let name = refused(&d);
         assert!(name.starts_with("positions[") && name.contains(" and "), "{name}");
+    }
+
+    /// A shape is named by its kind and its place among the shapes, as the scene lists them.
+    #[test]
+    fn a_thin_shape_is_refused_by_its_place_among_the_shapes() {
+        let mut d = dam_break(0.01);
+        d.shapes[1].hi = vec![0.005, 0.3];
+        assert_eq!(refused(&d), "water box 1");
+        d.shapes[1].hi = vec![0.15, 0.3];
+        d.shapes[0].hi = vec![0.6, 0.0099];
+        assert_eq!(refused(&d), "open tank 0");
     }
 }

@@ -194,8 +194,27 @@ impl<const D: usize> Scene<D> {
     }
 }
 
-/// Builds scenes from boxes on a lattice of spacing l0: each particle stands for the cube of side
-/// l0 around it, so a box `[lo, hi]` of water holds particles at `lo + (k + ½) l0`.
+/// How far (in spacings) a box may fall short of a whole number of cells and still hold them all:
+/// a box of exactly k spacings holds k cells whatever the rounding of its bounds.
+pub const CELL_TOLERANCE: f64 = 1e-9;
+
+/// The whole cells of side `l0` in `length`: `floor(length / l0)` (to [`CELL_TOLERANCE`]).
+pub fn whole_cells(length: f64, l0: f64) -> usize {
+    (length / l0 + CELL_TOLERANCE).floor().max(0.0) as usize
+}
+
+/// The cells of side `l0` that cover `length`: `ceil(length / l0)` (to [`CELL_TOLERANCE`]).
+pub fn covering_cells(length: f64, l0: f64) -> usize {
+    (length / l0 - CELL_TOLERANCE).ceil().max(0.0) as usize
+}
+
+/// Builds scenes from boxes on a lattice of spacing l0: each particle stands for the cell (square
+/// or cube) of side l0 around it, and a box `[lo, hi]` holds the lattice sites whose cells lie
+/// inside it — `lo + (k + ½) l0` for `k < floor((hi − lo) / l0)` along each axis (to
+/// [`CELL_TOLERANCE`]) on the square lattice, so two boxes side by side never overlap. A tank's
+/// walls are the layers of cells outside its interior, which they cover whole. A shape thinner
+/// than one spacing along an axis holds no cell and is refused by [`SceneBuilder::build`]
+/// ([`MpsError::thinner_than_spacing`], naming it by its place among the shapes added).
 #[derive(Debug, Clone)]
 pub struct SceneBuilder<const D: usize> {
     spacing: f64,
@@ -210,6 +229,10 @@ pub struct SceneBuilder<const D: usize> {
     inflow: Option<Inflow<D>>,
     outflow: Option<Outflow>,
     hexagonal: bool,
+    /// Shapes added so far (their indices name them in errors).
+    shapes: usize,
+    /// The first shape refused (thinner than a spacing), returned by `build`.
+    refused: Option<MpsError>,
 }
 
 impl<const D: usize> SceneBuilder<D> {
@@ -229,6 +252,25 @@ impl<const D: usize> SceneBuilder<D> {
             inflow: None,
             outflow: None,
             hexagonal: false,
+            shapes: 0,
+            refused: None,
+        }
+    }
+
+    /// Counts a new shape (`what`: its name in errors) and refuses it if it is thinner than a
+    /// spacing along an axis; whether it may be filled.
+    fn new_shape(&mut self, what: &str, b: &Aabb<D>) -> bool {
+        let index = self.shapes;
+        self.shapes += 1;
+        let l0 = self.spacing;
+        match (0..D).find(|&k| !(b.hi[k] - b.lo[k] >= l0 * (1.0 - CELL_TOLERANCE))) {
+            Some(axis) => {
+                if self.refused.is_none() {
+                    self.refused = Some(MpsError::thinner_than_spacing(what, index, axis, b.hi[axis] - b.lo[axis], l0));
+                }
+                false
+            }
+            None => true,
         }
     }
 
@@ -311,9 +353,12 @@ impl<const D: usize> SceneBuilder<D> {
         self
     }
 
-    /// Lattice points filling `b`: `lo + (k + ½) l0` on the square lattice; on the hexagonal one
+    /// Lattice points filling `b`: on the square lattice `lo + (k + ½) l0` for the
+    /// [`whole_cells`] of each axis (the sites whose cells lie inside `b`); on the hexagonal one
     /// the sites `((i + ¼ + ½ (j mod 2)) a, (j + ½) b)` (shifted by a periodic axis' start) with
-    /// `lo ≤ x < hi`.
+    /// `lo ≤ x < hi`. (The hexagonal lattice is one lattice anchored at the origin, whose rows are
+    /// staggered by half a site: no box face holds whole cells of both rows, and the half-open
+    /// rule gives each site to exactly one of two boxes side by side.)
     fn lattice(&self, b: &Aabb<D>) -> Vec<SVector<f64, D>> {
         if let Packing::Hexagonal { a, b: row } = self.packing() {
             if D == 2 {
@@ -341,19 +386,8 @@ impl<const D: usize> SceneBuilder<D> {
             }
         }
         let l0 = self.spacing;
-        let counts: Vec<usize> = (0..D).map(|k| ((b.hi[k] - b.lo[k]) / l0 - 1e-9).ceil().max(0.0) as usize).collect();
-        let total: usize = counts.iter().product();
-        let mut out = Vec::with_capacity(total);
-        for flat in 0..total {
-            let mut rest = flat;
-            let mut x = SVector::zeros();
-            for k in 0..D {
-                x[k] = b.lo[k] + ((rest % counts[k]) as f64 + 0.5) * l0;
-                rest /= counts[k];
-            }
-            out.push(x);
-        }
-        out
+        let counts: [usize; D] = std::array::from_fn(|k| whole_cells(b.hi[k] - b.lo[k], l0));
+        square_sites(&b.lo, &counts, l0).map(|(x, _)| x).collect()
     }
 
     /// Fills a box with water.
@@ -363,6 +397,14 @@ impl<const D: usize> SceneBuilder<D> {
 
     /// Fills a box with particles of one kind on the lattice.
     pub fn fill(&mut self, b: Aabb<D>, kind: Kind) -> &mut Self {
+        let what = match kind {
+            Kind::Fluid => "water box",
+            Kind::Inflow => "inflow box",
+            Kind::Wall | Kind::Dummy => "solid box",
+        };
+        if !self.new_shape(what, &b) {
+            return self;
+        }
         for x in self.lattice(&b) {
             self.particles.push(x, kind);
         }
@@ -372,14 +414,34 @@ impl<const D: usize> SceneBuilder<D> {
     /// Fills a box with wall particles: the outer layer (along bounded axes) takes part in the
     /// pressure equation, the inner ones are dummies.
     pub fn add_solid(&mut self, b: Aabb<D>) -> &mut Self {
-        let l0 = self.spacing;
-        for x in self.lattice(&b) {
-            let depth =
-                (0..D).filter(|&k| self.periodic[k].is_none()).map(|k| (x[k] - b.lo[k]).min(b.hi[k] - x[k])).fold(f64::INFINITY, f64::min);
-            let kind = if depth < l0 { Kind::Wall } else { Kind::Dummy };
-            self.particles.push(x, kind);
+        if !self.new_shape("solid box", &b) {
+            return self;
         }
+        let l0 = self.spacing;
+        // the solid the particles fill: on the square lattice its whole cells
         let mut solid = b;
+        if self.hexagonal {
+            for x in self.lattice(&b) {
+                let depth = (0..D)
+                    .filter(|&k| self.periodic[k].is_none())
+                    .map(|k| (x[k] - b.lo[k]).min(b.hi[k] - x[k]))
+                    .fold(f64::INFINITY, f64::min);
+                let kind = if depth < l0 { Kind::Wall } else { Kind::Dummy };
+                self.particles.push(x, kind);
+            }
+        } else {
+            let counts: [usize; D] = std::array::from_fn(|k| whole_cells(b.hi[k] - b.lo[k], l0));
+            for (x, index) in square_sites(&b.lo, &counts, l0) {
+                // the outer layer along the bounded axes
+                let outer = (0..D).any(|k| self.periodic[k].is_none() && (index[k] == 0 || index[k] + 1 == counts[k]));
+                self.particles.push(x, if outer { Kind::Wall } else { Kind::Dummy });
+            }
+            for k in 0..D {
+                if !is_whole(b.hi[k] - b.lo[k], l0) {
+                    solid.hi[k] = b.lo[k] + counts[k] as f64 * l0;
+                }
+            }
+        }
         for k in 0..D {
             if self.periodic[k].is_none() {
                 solid.lo[k] += self.notch_depth();
@@ -399,27 +461,70 @@ impl<const D: usize> SceneBuilder<D> {
 
     /// Walls of `layers` layers around the box `interior` (open at the top when `open_top`; the last
     /// axis is vertical). The layer touching the interior is the pressure layer. Periodic axes get
-    /// no walls.
+    /// no walls. On the square lattice (anchored at `interior.lo`) the interior is covered by
+    /// whole cells — [`covering_cells`] along each axis, so the walls' cells lie outside it (a
+    /// tank 28.1 spacings wide has its walls 29 cells apart) — and the walls are the `layers`
+    /// cells beyond them.
     pub fn add_tank(&mut self, interior: Aabb<D>, open_top: bool) -> &mut Self {
+        if !self.new_shape(if open_top { "open tank" } else { "tank" }, &interior) {
+            return self;
+        }
         let l0 = self.spacing;
         let thick = self.layers as f64 * l0;
         let mut outer = interior;
+        // the interior's extent in whole cells (its own bounds where it is a whole number of them)
+        let mut inner = interior;
+        if !self.hexagonal {
+            for k in 0..D {
+                let length = interior.hi[k] - interior.lo[k];
+                if !is_whole(length, l0) {
+                    inner.hi[k] = interior.lo[k] + covering_cells(length, l0) as f64 * l0;
+                }
+            }
+        }
         for k in 0..D {
             if self.periodic[k].is_none() {
                 outer.lo[k] -= thick;
-                outer.hi[k] += thick;
+                outer.hi[k] = inner.hi[k] + thick;
             }
         }
         if open_top {
-            outer.hi[D - 1] = interior.hi[D - 1];
+            outer.hi[D - 1] = inner.hi[D - 1];
         }
-        for x in self.lattice(&outer) {
-            let outside = (0..D).map(|k| (interior.lo[k] - x[k]).max(x[k] - interior.hi[k]).max(0.0)).fold(0.0, f64::max);
-            if outside == 0.0 {
-                continue;
+        if self.hexagonal {
+            for x in self.lattice(&outer) {
+                let outside = (0..D).map(|k| (interior.lo[k] - x[k]).max(x[k] - interior.hi[k]).max(0.0)).fold(0.0, f64::max);
+                if outside == 0.0 {
+                    continue;
+                }
+                let kind = if outside < l0 { Kind::Wall } else { Kind::Dummy };
+                self.particles.push(x, kind);
             }
-            let kind = if outside < l0 { Kind::Wall } else { Kind::Dummy };
-            self.particles.push(x, kind);
+        } else {
+            let layers = self.layers;
+            let inside: [usize; D] = std::array::from_fn(|k| covering_cells(interior.hi[k] - interior.lo[k], l0));
+            let counts: [usize; D] = std::array::from_fn(|k| {
+                let walls = if self.periodic[k].is_some() {
+                    0
+                } else if open_top && k == D - 1 {
+                    layers
+                } else {
+                    2 * layers
+                };
+                inside[k] + walls
+            });
+            for (x, index) in square_sites(&outer.lo, &counts, l0) {
+                // how many cells outside the interior (along the axis where it is most outside)
+                let outside = (0..D)
+                    .filter(|&k| self.periodic[k].is_none())
+                    .map(|k| if index[k] < layers { layers - index[k] } else { (index[k] + 1).saturating_sub(layers + inside[k]) })
+                    .max()
+                    .unwrap_or(0);
+                if outside == 0 {
+                    continue;
+                }
+                self.particles.push(x, if outside == 1 { Kind::Wall } else { Kind::Dummy });
+            }
         }
         // one solid slab per wall, for the penetration check
         for k in 0..D {
@@ -434,7 +539,7 @@ impl<const D: usize> SceneBuilder<D> {
                 if side == 0 {
                     slab.hi[k] = interior.lo[k] - self.notch_depth();
                 } else {
-                    slab.lo[k] = interior.hi[k] + self.notch_depth();
+                    slab.lo[k] = inner.hi[k] + self.notch_depth();
                 }
                 self.solids.push(slab);
             }
@@ -442,8 +547,11 @@ impl<const D: usize> SceneBuilder<D> {
         self
     }
 
-    /// The scene (validated).
+    /// The scene (validated); refused if a shape was thinner than a spacing (the first such).
     pub fn build(&self) -> Result<Scene<D>> {
+        if let Some(e) = &self.refused {
+            return Err(e.clone());
+        }
         let l0 = self.spacing;
         let bounds = match self.domain {
             Some(b) => b,
@@ -481,6 +589,30 @@ impl<const D: usize> SceneBuilder<D> {
         scene.validate()?;
         Ok(scene)
     }
+}
+
+/// Whether `length` is a whole number of cells of side `l0` (to [`CELL_TOLERANCE`]).
+fn is_whole(length: f64, l0: f64) -> bool {
+    whole_cells(length, l0) == covering_cells(length, l0)
+}
+
+/// The sites of the square lattice `lo + (k + ½) l0` for `k < counts` along each axis, axis 0
+/// fastest, each with its index.
+fn square_sites<const D: usize>(lo: &SVector<f64, D>, counts: &[usize; D], l0: f64) -> impl Iterator<Item = (SVector<f64, D>, [usize; D])> {
+    let total: usize = counts.iter().product();
+    let lo = *lo;
+    let counts = *counts;
+    (0..total).map(move |flat| {
+        let mut rest = flat;
+        let mut x = SVector::zeros();
+        let mut index = [0; D];
+        for k in 0..D {
+            index[k] = rest % counts[k];
+            x[k] = lo[k] + (index[k] as f64 + 0.5) * l0;
+            rest /= counts[k];
+        }
+        (x, index)
+    })
 }
 
 /// Test and benchmark scenes.
@@ -610,5 +742,117 @@ mod tests {
         assert_eq!(row.len() as f64, columns.round());
         let (first, last) = (row.iter().cloned().fold(f64::INFINITY, f64::min), row.iter().cloned().fold(f64::NEG_INFINITY, f64::max));
         assert!((first + 0.25 - last - a).abs() < 1e-12);
+    }
+
+    fn columns(scene: &Scene<2>, kind: Kind) -> Vec<f64> {
+        let mut x: Vec<f64> =
+            (0..scene.particles.len()).filter(|&i| scene.particles.kind[i] == kind).map(|i| scene.particles.position[i][0]).collect();
+        x.sort_by(f64::total_cmp);
+        x.dedup_by(|a, b| (*a - *b).abs() < 1e-12);
+        x
+    }
+
+    /// A box holds the sites whose cells lie inside it: 0.281 m at l0 = 0.01 m is 28 columns (not
+    /// 29, whose last would reach 0.29 m), and the box beside it, 0.281–0.892 m, holds 61 columns
+    /// that start 1.1 spacings after the first box's last (the old fill put them 0.1 apart).
+    #[test]
+    fn a_box_holds_its_whole_cells_and_two_boxes_side_by_side_do_not_overlap() {
+        let l0 = 0.01;
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.281, 0.05])));
+        let one = b.build().unwrap();
+        assert_eq!(columns(&one, Kind::Fluid).len(), 28);
+        assert_eq!(one.particles.len(), 28 * 5);
+        assert!(one.particles.position.iter().all(|x| x[0] + 0.5 * l0 <= 0.281 && x[1] + 0.5 * l0 <= 0.05 + 1e-12));
+        b.add_water(Aabb::new(SVector::from([0.281, 0.0]), SVector::from([0.892, 0.05])));
+        let two = b.build().expect("no two particles closer than 0.75 l0");
+        let x = columns(&two, Kind::Fluid);
+        assert_eq!(x.len(), 28 + 61);
+        assert!((x[27] - 0.275).abs() < 1e-12 && (x[28] - 0.286).abs() < 1e-12, "{} {}", x[27], x[28]);
+        assert!((x[88] - 0.886).abs() < 1e-12);
+        // a box of exactly k spacings holds k, whatever the rounding of its bounds
+        let mut b = SceneBuilder::<2>::new(0.1, 1);
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.7])));
+        assert_eq!(b.build().unwrap().particles.len(), 3 * 7);
+    }
+
+    #[test]
+    fn a_shape_thinner_than_a_spacing_is_refused_naming_it() {
+        let l0 = 0.01;
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.add_tank(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.3])), true);
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.1])));
+        b.add_water(Aabb::new(SVector::from([0.1, 0.1]), SVector::from([0.105, 0.2])));
+        b.add_solid(Aabb::new(SVector::from([0.2, 0.1]), SVector::from([0.25, 0.109])));
+        match b.build() {
+            Err(MpsError::InvalidParameter { name, value, allowed }) => {
+                assert_eq!(name, "water box 2");
+                assert_eq!(value, "0.005 m thick along axis 0");
+                assert!(allowed.starts_with("at least one particle spacing (0.01 m) along every axis"), "{allowed}");
+            }
+            other => panic!("expected the thin box refused, got {other:?}"),
+        }
+        for (what, name) in [(0, "open tank 0"), (1, "tank 0"), (2, "solid box 0"), (3, "inflow box 0")] {
+            let mut b = SceneBuilder::<2>::new(l0, 4);
+            let thin = Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.3, 0.009]));
+            match what {
+                0 => b.add_tank(thin, true),
+                1 => b.add_tank(thin, false),
+                2 => b.add_solid(thin),
+                _ => b.fill(thin, Kind::Inflow),
+            };
+            b.add_water(Aabb::new(SVector::from([0.0, 0.1]), SVector::from([0.1, 0.2])));
+            let e = b.build().unwrap_err().to_string();
+            assert!(e.starts_with(&format!("{name} = 0.009 m thick along axis 1 is not allowed")), "{e}");
+        }
+        // on the hexagonal lattice too
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.hexagonal_packing();
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.005, 0.1])));
+        assert!(b.build().unwrap_err().to_string().starts_with("water box 0 = 0.005 m thick along axis 0"));
+    }
+
+    /// A tank's walls are `layers` cells outside its interior, which they cover: 28.1 spacings wide,
+    /// the walls stand 29 cells apart, 4 layers each (the old fill gave the right wall 5 layers, the
+    /// first overlapping the interior); 37.5 spacings high and open, the side walls reach the 38th
+    /// cell and the top stays open (the old fill closed it with a row of wall particles).
+    #[test]
+    fn a_tanks_walls_cover_its_interior_with_whole_cells() {
+        let l0 = 0.02;
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.add_tank(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([28.1 * l0, 37.5 * l0])), true);
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([10.0 * l0, 10.0 * l0])));
+        let scene = b.build().unwrap();
+        let p = &scene.particles;
+        let walls: Vec<_> = (0..p.len()).filter(|&i| p.kind[i] != Kind::Fluid).map(|i| (p.position[i], p.kind[i])).collect();
+        // floor: 4 rows of 29 + 8 columns; side walls: 4 columns each, 38 cells high
+        assert_eq!(walls.len(), 4 * (29 + 8) + 2 * 4 * 38);
+        let top = walls.iter().map(|(x, _)| x[1]).fold(f64::NEG_INFINITY, f64::max);
+        assert!((top - 37.5 * l0).abs() < 1e-12, "{top}");
+        assert!(walls.iter().all(|(x, _)| x[1] < 0.0 || x[0] < 0.0 || x[0] > 29.0 * l0), "a wall particle inside the tank");
+        let pressure_layer = walls.iter().filter(|(_, k)| *k == Kind::Wall).count();
+        assert_eq!(pressure_layer, 29 + 2 + 2 * 38);
+        let right = walls.iter().filter(|(x, _)| x[0] > 28.1 * l0 && x[1] > 0.0).map(|(x, _)| x[0]);
+        assert!((right.fold(f64::INFINITY, f64::min) - 29.5 * l0).abs() < 1e-12);
+        // the penetration check's slab of the right wall starts at the wall's cells
+        assert!(scene.solids.iter().any(|s| (s.lo[0] - 29.0 * l0).abs() < 1e-12));
+    }
+
+    /// A solid box not a whole number of spacings holds its whole cells, the outer layer of them
+    /// the pressure layer.
+    #[test]
+    fn a_solid_box_holds_whole_cells_with_its_outer_layer_in_the_pressure_equation() {
+        let l0 = 0.01;
+        let mut b = SceneBuilder::<2>::new(l0, 4);
+        b.add_solid(Aabb::new(SVector::from([0.0, 0.0]), SVector::from([0.1, 0.0475])));
+        b.add_water(Aabb::new(SVector::from([0.0, 0.0475]), SVector::from([0.1, 0.1])));
+        let scene = b.build().unwrap();
+        let p = &scene.particles;
+        let kinds = |k: Kind| p.kind.iter().filter(|&&q| q == k).count();
+        assert_eq!((kinds(Kind::Wall), kinds(Kind::Dummy), kinds(Kind::Fluid)), (10 + 10 + 2 + 2, 8 * 2, 10 * 5));
+        // the sites of the outer layer (4 rows at y = 0.005 … 0.035: the top one is the 4th)
+        let inner = |x: &SVector<f64, 2>| (0.01..=0.09).contains(&x[0]) && (0.01..=0.03).contains(&x[1]);
+        assert!((0..p.len()).all(|i| p.kind[i] == Kind::Fluid || (p.kind[i] == Kind::Wall) != inner(&p.position[i])));
+        assert!((scene.solids[0].hi[1] - 0.04).abs() < 1e-12);
     }
 }
