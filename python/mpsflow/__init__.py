@@ -9,7 +9,7 @@ Quick look::
 """
 
 from . import cases, media, output, plots, probes, scenefile
-from .errors import Cause, CheckpointError, InvalidParameterError, MpsError, SimulationUnstable, UnstableError
+from .errors import Cause, CheckpointError, InvalidParameterError, LostParticleWarning, MpsError, SimulationUnstable, UnstableError
 from .media import Medium
 from .probes import Probe, steady
 from .scene import DUMMY, FLUID, INFLOW, WALL, Box, Polygon, Scene
@@ -33,6 +33,7 @@ __all__ = [
     "SimulationUnstable",
     "CheckpointError",
     "Cause",
+    "LostParticleWarning",
     "FLUID",
     "WALL",
     "DUMMY",

@@ -12,6 +12,9 @@ published here:
   ``"courant"``, ``"through_wall"``, ``"out_of_domain"`` or ``"solver"``, the variant's fields are
   attributes (``cause.speed``) and ``cause.fields``, and ``str(cause)`` is the message.
 
+And one warning, :class:`LostParticleWarning`: water left the domain and was removed (counted in
+:attr:`Simulation.lost <mpsflow.Simulation.lost>`).
+
 Each keeps its constructor's arguments as ``args``, so it pickles (dask sends exceptions between
 processes); ``str(e)`` is its message.
 """
@@ -20,7 +23,16 @@ from __future__ import annotations
 
 from ._core import Cause, CheckpointError, InvalidParameterError, MpsError, UnstableError
 
-__all__ = ["MpsError", "InvalidParameterError", "UnstableError", "SimulationUnstable", "CheckpointError", "Cause", "invalid"]
+__all__ = [
+    "MpsError",
+    "InvalidParameterError",
+    "UnstableError",
+    "SimulationUnstable",
+    "CheckpointError",
+    "Cause",
+    "LostParticleWarning",
+    "invalid",
+]
 
 
 def invalid(name: str, value: object, allowed: str) -> InvalidParameterError:
@@ -30,3 +42,11 @@ def invalid(name: str, value: object, allowed: str) -> InvalidParameterError:
 
 #: Another name of :class:`UnstableError`.
 SimulationUnstable = UnstableError
+
+
+class LostParticleWarning(UserWarning):
+    """Water particles left the domain (over the top of an open tank, off the end of an apron)
+    and were removed from the run, which goes on: :attr:`Simulation.lost
+    <mpsflow.Simulation.lost>` counts them. Given once per simulation, at the first loss; the
+    option ``lost_particles="error"`` stops the run instead (an :class:`UnstableError` with the
+    cause ``"out_of_domain"``)."""

@@ -5,12 +5,13 @@ from __future__ import annotations
 import copy
 import math
 import os
+import warnings
 from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
 from . import _core
-from .errors import invalid
+from .errors import LostParticleWarning, invalid
 from .probes import Probe, Steady
 from .scene import FLUID, Scene, _is_real
 
@@ -103,6 +104,12 @@ class Simulation:
         ``cg_max_iterations``, ``cg_kernel`` ("fused" (default): the engine's own CG loop with
         fused products; "faer": faer's conjugate_gradient — the same method, kept to compare)
         ``speed_limit`` [m/s] (0: 10× the scene's velocity scale), ``max_courant``
+        ``lost_particles`` ("remove" (default) | "error"): a water particle that leaves the domain
+        (over the top of an open tank, along any axis that is not periodic) is removed after its
+        step and counted in :attr:`lost`, with a :class:`~mpsflow.LostParticleWarning` the first
+        time; "error" stops the run instead (:class:`~mpsflow.UnstableError`, cause
+        ``"out_of_domain"``). A particle cannot leave through a wall: the health check stops it in
+        the wall first
         ``courant``: 0 (default) keeps ``dt`` fixed; C in (0, 1] makes the step adaptive: each
         step is the smallest of ``dt`` (the largest step), C l0 / max|u|, C √(l0/|g + f|), the viscous limit
         l0²/(8ν) and, with the explicit resistance, its drag limit; :attr:`dt` is then the last
@@ -130,6 +137,7 @@ class Simulation:
         # what a checkpoint needs to make this simulation again (the scene as it is now)
         self._init_args = (copy.deepcopy(scene), float(dt), dict(options))
         self._engine = _core.Simulation(scene.description(), float(dt), **options)
+        self._warned_lost = False
 
     # --- state ---------------------------------------------------------------------------
     @property
@@ -233,6 +241,32 @@ class Simulation:
         return self._engine.absorbed_at_inflow
 
     @property
+    def lost(self) -> int:
+        """Water particles that left the domain and were removed so far (see the option
+        ``lost_particles``); kept in checkpoints."""
+        return self._engine.lost
+
+    @property
+    def lost_volume(self) -> float:
+        """The water volume of the :attr:`lost` particles, one cell l0^dim each [m³; in 2-D m² per
+        metre of width]."""
+        return self._engine.lost_volume
+
+    def _warn_lost(self, before: int) -> None:
+        """A :class:`~mpsflow.LostParticleWarning` at the first loss of this simulation (``before``:
+        :attr:`lost` before the steps just taken; a run resumed from a checkpoint warns at its own
+        first loss)."""
+        if not self._warned_lost and self._engine.lost > before:
+            self._warned_lost = True
+            warnings.warn(
+                LostParticleWarning(
+                    f"{self._engine.lost} water particle(s) left the domain by t = {self.time:.4g} s and were removed "
+                    "(sim.lost counts them; lost_particles='error' stops the run instead)"
+                ),
+                stacklevel=3,
+            )
+
+    @property
     def phase_times(self) -> dict[str, float]:
         """Seconds spent so far in neighbour search, explicit terms, assembly, solve, correction;
         also the counts ``extra_neighbor_searches``, ``cg_iterations`` and ``parallel_steps`` (the
@@ -248,7 +282,11 @@ class Simulation:
         the state before the failing step."""
         if not (isinstance(n, (int, np.integer)) and not isinstance(n, bool) and 0 <= n < 2**63):
             raise invalid("n", n, "a number of steps ≥ 0 (an integer)")
-        self._engine.step(int(n))
+        before = self._engine.lost
+        try:
+            self._engine.step(int(n))
+        finally:
+            self._warn_lost(before)
         return self
 
     def run(
@@ -347,7 +385,11 @@ class Simulation:
             bar = progress_bar(total=bar_total, unit=unit, desc=desc, leave=True)
         try:
             while not finished():
-                advanced = advance()
+                before = self._engine.lost
+                try:
+                    advanced = advance()
+                finally:
+                    self._warn_lost(before)
                 for probe in watched:
                     probe.record(self)
                 if bar is not None:

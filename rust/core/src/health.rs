@@ -1,10 +1,26 @@
-//! The health check run after every step: it finds the first particle in trouble and says why.
+//! The health check run after every step: it finds the first particle in trouble and says why;
+//! and the fluid particles that left the domain, which the step removes and counts
+//! ([`LostParticles::Remove`], the default) or stops on ([`LostParticles::Error`]).
 
 use crate::boundaries::walls::penetrated_solid;
 use crate::domain::{Aabb, Domain};
 use crate::error::Cause;
 use crate::particles::Particles;
 use nalgebra::SVector;
+
+/// What becomes of a fluid particle that leaves the domain along a non-periodic axis — water
+/// splashing over the top of an open tank, or falling off the end of an apron.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub enum LostParticles {
+    /// It is removed after the step and counted (`Simulation::lost`); the run goes on. A particle
+    /// cannot leave through a wall without the through-wall check stopping the run first (it
+    /// moves at most `max_courant` spacings a step into the wall's solid), so only water that
+    /// leaves where there is no wall is removed.
+    #[default]
+    Remove,
+    /// It stops the run: an [`crate::MpsError::Unstable`] with the cause `OutOfDomain`.
+    Error,
+}
 
 /// Limits of a healthy step.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -13,13 +29,32 @@ pub struct HealthLimits {
     pub speed_limit: f64,
     /// Largest allowed displacement in one step, in particle spacings.
     pub max_courant: f64,
+    /// What becomes of a fluid particle that left the domain.
+    pub lost_particles: LostParticles,
 }
 
 impl Default for HealthLimits {
-    /// The speed limit derived from the scene (0), at most one spacing per step.
+    /// The speed limit derived from the scene (0), at most one spacing per step, water that
+    /// leaves the domain removed.
     fn default() -> Self {
-        HealthLimits { speed_limit: 0.0, max_courant: 1.0 }
+        HealthLimits { speed_limit: 0.0, max_courant: 1.0, lost_particles: LostParticles::Remove }
     }
+}
+
+/// Whether the fluid particle at `x` is outside the domain along a non-periodic axis; the first
+/// such axis.
+fn outside_axis<const D: usize>(x: &SVector<f64, D>, domain: &Domain<D>) -> Option<usize> {
+    (0..D).find(|&k| !domain.periodic[k] && (x[k] < domain.bounds.lo[k] || x[k] > domain.bounds.hi[k]))
+}
+
+/// The particles to keep: `false` for each fluid particle outside the domain along a
+/// non-periodic axis (what [`LostParticles::Remove`] removes); `None` if there is none.
+pub fn lost<const D: usize>(particles: &Particles<D>, domain: &Domain<D>) -> Option<Vec<bool>> {
+    let gone = |i: usize| particles.kind[i].moves() && outside_axis(&particles.position[i], domain).is_some();
+    if !(0..particles.len()).any(gone) {
+        return None;
+    }
+    Some((0..particles.len()).map(|i| !gone(i)).collect())
 }
 
 /// The first problem found: (particle, cause).
@@ -53,8 +88,8 @@ pub fn check<const D: usize>(
         if moved > limits.max_courant {
             return Some((i, Cause::CourantExceeded { courant: moved, limit: limits.max_courant }));
         }
-        for k in 0..D {
-            if !domain.periodic[k] && (x[k] < domain.bounds.lo[k] || x[k] > domain.bounds.hi[k]) {
+        if limits.lost_particles == LostParticles::Error {
+            if let Some(k) = outside_axis(x, domain) {
                 return Some((i, Cause::OutOfDomain { axis: k, coordinate: x[k] }));
             }
         }
@@ -69,7 +104,7 @@ mod tests {
     use nalgebra::Vector2;
 
     const L0: f64 = 0.01;
-    const LIMITS: HealthLimits = HealthLimits { speed_limit: 2.0, max_courant: 1.0 };
+    const LIMITS: HealthLimits = HealthLimits { speed_limit: 2.0, max_courant: 1.0, lost_particles: LostParticles::Error };
 
     /// Three fluid particles at rest in a box 1 m wide, periodic along x, a solid (a wall block)
     /// in its lower left corner, and one wall particle (which the check skips).
@@ -146,5 +181,22 @@ mod tests {
         assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), None);
         p.position[1][1] = 0.1 - 0.3 * L0;
         assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), Some((1, Cause::ThroughWall { solid: 0 })));
+    }
+
+    /// With the default, a fluid particle outside the domain is no failure but is marked to be
+    /// removed (a wall particle outside is not: only water moves); none outside, nothing to remove.
+    #[test]
+    fn water_out_of_the_domain_is_marked_lost_by_default() {
+        let (mut p, domain, solids) = healthy();
+        assert_eq!(lost(&p, &domain), None);
+        p.position[1] = Vector2::new(0.6, 1.25);
+        p.position[3] = Vector2::new(0.5, -2.0);
+        let before = p.position.clone();
+        let limits = HealthLimits { lost_particles: LostParticles::Remove, ..LIMITS };
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &limits), None);
+        assert_eq!(lost(&p, &domain), Some(vec![true, false, true, true]));
+        // across a periodic axis is not out of the domain
+        p.position[1] = Vector2::new(1.002, 0.5);
+        assert_eq!(lost(&p, &domain), None);
     }
 }

@@ -10,6 +10,7 @@
 use crate::effects::collision::Collision;
 use crate::effects::porous::Resistance;
 use crate::error::{MpsError, Result};
+use crate::health::LostParticles;
 use crate::operators::GradientReference;
 use crate::parameters::{MAX_CG_ITERATIONS, MAX_THREADS, Parameters};
 use crate::pressure::solver::{CgKernel, DEFAULT_TWO_LEVEL_UNKNOWNS, Preconditioner};
@@ -835,6 +836,23 @@ impl<const D: usize> Parameters<D> {
             ),
             Interval::POSITIVE,
         ),
+        OptionSpec {
+            name: "lost_particles",
+            group: "health",
+            kind: OptionKind::Choice(&[
+                ("remove", "default: removed after the step and counted in sim.lost, with a LostParticleWarning"),
+                ("error", "the run stops with an UnstableError (cause 'out_of_domain')"),
+            ]),
+            allowed: "",
+            doc: "What becomes of a water particle that leaves the domain (over the top of an open tank).",
+            requires: None,
+            range: None,
+            get: |p| name(if p.health.lost_particles == LostParticles::Error { "error" } else { "remove" }),
+            put: |p, v| {
+                p.health.lost_particles = if v.text("lost_particles")? == "error" { LostParticles::Error } else { LostParticles::Remove };
+                Ok(())
+            },
+        },
         ranged(
             float_option!(
                 "neighbor_skin",

@@ -316,6 +316,16 @@ impl Simulation {
     fn open_boundary_counts(&self) -> (u64, u64) {
         with_sim!(&self.engine, s, s.open_boundary_counts())
     }
+    /// Fluid particles that left the domain and were removed so far (``lost_particles='remove'``).
+    #[getter]
+    fn lost(&self) -> u64 {
+        with_sim!(&self.engine, s, s.lost())
+    }
+    /// The water volume of the removed particles, one cell l0^dim each [m³; m² in 2-D].
+    #[getter]
+    fn lost_volume(&self) -> f64 {
+        with_sim!(&self.engine, s, s.lost_volume())
+    }
     /// Fluid particles absorbed by an inflow buffer (reverse flow) so far.
     #[getter]
     fn absorbed_at_inflow(&self) -> u64 {
@@ -407,6 +417,7 @@ fn state_dict<'py, const D: usize>(py: Python<'py>, st: &State<D>) -> PyResult<B
     d.set_item("generated", st.generated)?;
     d.set_item("removed", st.removed)?;
     d.set_item("absorbed", st.absorbed)?;
+    d.set_item("lost", st.lost)?;
     d.set_item("neighbor_positions", to_array2(py, &st.neighbor_positions))?;
     d.set_item("number_density", st.number_density.clone().into_pyarray(py))?;
     d.set_item("on_surface", st.on_surface.clone().into_pyarray(py))?;
@@ -454,6 +465,8 @@ fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> 
         generated: item(d, "generated", "an integer ≥ 0")?,
         removed: item(d, "removed", "an integer ≥ 0")?,
         absorbed: item(d, "absorbed", "an integer ≥ 0")?,
+        // absent from the states written before lost water was counted
+        lost: if d.contains("lost")? { item(d, "lost", "an integer ≥ 0")? } else { 0 },
         neighbor_positions: positions("neighbor_positions")?,
         number_density: floats("number_density")?,
         on_surface: item::<PyReadonlyArray1<'_, bool>>(d, "on_surface", "a bool array")?.as_array().to_vec(),

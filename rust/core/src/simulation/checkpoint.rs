@@ -33,6 +33,8 @@ pub struct State<const D: usize> {
     pub removed: u64,
     /// Fluid particles absorbed by an inflow buffer so far.
     pub absorbed: u64,
+    /// Fluid particles that left the domain and were removed so far.
+    pub lost: u64,
     /// Positions the neighbour list was built at (empty: the list is stale and is rebuilt).
     pub neighbor_positions: Vec<SVector<f64, D>>,
     pub number_density: Vec<f64>,
@@ -59,6 +61,7 @@ impl<const D: usize> Simulation<D> {
             generated: self.open.generated,
             removed: self.open.removed,
             absorbed: self.open.absorbed,
+            lost: self.counters.lost,
             neighbor_positions: self.build_position.clone(),
             number_density: self.buffers.number_density.clone(),
             on_surface: self.buffers.on_surface.clone(),
@@ -127,6 +130,7 @@ impl<const D: usize> Simulation<D> {
         self.open.generated = state.generated;
         self.open.absorbed = state.absorbed;
         self.open.removed = state.removed;
+        self.counters.lost = state.lost;
         if state.neighbor_positions.is_empty() {
             self.build_position.clear();
         } else {

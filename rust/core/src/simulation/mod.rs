@@ -7,10 +7,12 @@
 //!   (eqs. 9, 13), pressure (eq. 12, through [`crate::pressure::PressureScheme`]), correct (eq. 11),
 //!   shift, open boundaries;
 //! * [`rollback`]: what a failed step puts back;
+//! * [`lost`]: the water that left the domain, removed and counted;
 //! * [`checkpoint`]: [`State`], the plain data a run is checkpointed to and resumed from.
 
 mod buffers;
 pub mod checkpoint;
+mod lost;
 mod phases;
 mod rollback;
 mod timers;
@@ -89,6 +91,8 @@ struct Counters {
     extra_neighbor_searches: u64,
     /// Steps whose loops ran in parallel (on the simulation's own pool).
     parallel_steps: u64,
+    /// Fluid particles that left the domain and were removed ([`crate::health::LostParticles::Remove`]).
+    lost: u64,
 }
 
 /// The porous zones and the local medium of every particle.
@@ -364,9 +368,9 @@ impl<const D: usize> Simulation<D> {
         Ok(())
     }
 
-    /// One semi-implicit step (Fig. 2, [`phases`]), then the health check and the open
-    /// boundaries. On a failed health check the state before the step is restored and the error
-    /// names the step, time, particle and cause.
+    /// One semi-implicit step (Fig. 2, [`phases`]), then the health check, the open boundaries and
+    /// the removal of the water that left the domain ([`lost`]). On a failed health check the state
+    /// before the step is restored and the error names the step, time, particle and cause.
     pub fn step(&mut self) -> Result<()> {
         if self.params.time.courant > 0.0 {
             // the adaptive step, shortened to land on the end of an advance_to
@@ -403,6 +407,7 @@ impl<const D: usize> Simulation<D> {
         self.clock.time += self.params.time.dt;
         self.clock.steps += 1;
         self.open_boundaries();
+        self.remove_lost();
         Ok(())
     }
 
