@@ -109,7 +109,7 @@ class Simulation:
         step and counted in :attr:`lost`, with a :class:`~mpsflow.LostParticleWarning` the first
         time; "error" stops the run instead (:class:`~mpsflow.UnstableError`, cause
         ``"out_of_domain"``). A particle cannot leave through a wall: the health check stops it in
-        the wall first
+        the wall first. As at an outflow, the particles after a removed one move down one index
         ``courant``: 0 (default) keeps ``dt`` fixed; C in (0, 1] makes the step adaptive: each
         step is the smallest of ``dt`` (the largest step), C l0 / max|u|, C √(l0/|g + f|), the viscous limit
         l0²/(8ν) and, with the explicit resistance, its drag limit; :attr:`dt` is then the last

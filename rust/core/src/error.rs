@@ -144,7 +144,9 @@ pub enum Cause {
     CourantExceeded { courant: f64, limit: f64 },
     /// A fluid particle went into a solid (through a wall).
     ThroughWall { solid: usize },
-    /// A particle left the domain along a non-periodic axis.
+    /// A particle left the domain along a non-periodic axis (a failure only with
+    /// `lost_particles = "error"`; by default the particle is removed and counted, see
+    /// [`crate::health::LostParticles`]).
     OutOfDomain { axis: usize, coordinate: f64 },
     /// The pressure solver failed.
     Solver(SolverError),

@@ -57,7 +57,8 @@ pub fn lost<const D: usize>(particles: &Particles<D>, domain: &Domain<D>) -> Opt
     Some((0..particles.len()).map(|i| !gone(i)).collect())
 }
 
-/// The first problem found: (particle, cause).
+/// The first problem found: (particle, cause). A fluid particle outside the domain is one only
+/// with [`LostParticles::Error`] (otherwise [`lost`] finds it, to be removed).
 pub fn check<const D: usize>(
     particles: &Particles<D>,
     previous_position: &[SVector<f64, D>],
