@@ -2,170 +2,20 @@
 //! `InvalidParameterError` (also a `ValueError`), `UnstableError` (also a `RuntimeError`) with its
 //! typed `Cause`, and `CheckpointError` (raised by the Python package's checkpoint module).
 //!
-//! PyO3 classes have one base, so the two classes with a second, built-in base are made at module
-//! initialisation as Python subclasses of both: `InvalidParameterError(_InvalidParameter, ValueError)`,
-//! where `_InvalidParameter` (a subclass of `MpsError`) holds the fields. Each exception keeps its
-//! constructor's arguments as `args`, so that pickling (`cls(*args)`) rebuilds it, and `str()` is
-//! its message.
+//! The exception classes are Python classes, defined in `exceptions.py` beside this file and run
+//! once at module initialisation: the extension is built for CPython's limited API (abi3, one
+//! wheel for 3.9 on), where PyO3 cannot subclass a built-in exception with a `#[pyclass]` before
+//! 3.12. `Cause` (no built-in base) is a `#[pyclass]`. Each exception keeps its constructor's
+//! arguments as `args`, so that pickling (`cls(*args)`) rebuilds it, and `str()` is its message.
+
+use std::ffi::CString;
 
 use mpsflow_core::MpsError;
 use mpsflow_core::error::{Cause, Field};
-use pyo3::exceptions::{PyAttributeError, PyException, PyRuntimeError, PyTypeError, PyValueError};
+use pyo3::exceptions::{PyAttributeError, PyTypeError};
 use pyo3::prelude::*;
 use pyo3::sync::PyOnceLock;
-use pyo3::types::{PyDict, PyFloat, PyInt, PyString, PyTuple, PyType};
-
-/// Base class of every error mpsflow raises on purpose.
-#[pyclass(extends = PyException, subclass, frozen, module = "mpsflow._core", name = "MpsError")]
-pub struct PyMpsError;
-
-#[pymethods]
-impl PyMpsError {
-    #[new]
-    #[pyo3(signature = (*_args, **_kwargs), text_signature = "(*args)")]
-    fn new(_args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> Self {
-        PyMpsError
-    }
-}
-
-/// The fields of `InvalidParameterError` (which is also a `ValueError`).
-#[pyclass(extends = PyMpsError, subclass, frozen, module = "mpsflow._core", name = "_InvalidParameter")]
-pub struct InvalidParameterFields {
-    message: Py<PyAny>,
-    /// The parameter.
-    #[pyo3(get)]
-    name: Py<PyAny>,
-    /// The value given.
-    #[pyo3(get)]
-    value: Py<PyAny>,
-    /// What is allowed.
-    #[pyo3(get)]
-    allowed: Py<PyAny>,
-}
-
-#[pymethods]
-impl InvalidParameterFields {
-    #[new]
-    #[pyo3(signature = (message, name = None, value = None, allowed = None), text_signature = "(message, name='', value='', allowed='')")]
-    fn new(
-        py: Python<'_>,
-        message: Py<PyAny>,
-        name: Option<Py<PyAny>>,
-        value: Option<Py<PyAny>>,
-        allowed: Option<Py<PyAny>>,
-    ) -> PyClassInitializer<Self> {
-        let or_empty = |v: Option<Py<PyAny>>| v.unwrap_or_else(|| PyString::new(py, "").into_any().unbind());
-        PyClassInitializer::from(PyMpsError).add_subclass(InvalidParameterFields {
-            message,
-            name: or_empty(name),
-            value: or_empty(value),
-            allowed: or_empty(allowed),
-        })
-    }
-
-    /// `args`: the constructor's arguments, all four (keywords too).
-    #[pyo3(signature = (*_args, **_kwargs))]
-    fn __init__(slf: &Bound<'_, Self>, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
-        let me = slf.get();
-        let py = slf.py();
-        slf.setattr("args", (me.message.clone_ref(py), me.name.clone_ref(py), me.value.clone_ref(py), me.allowed.clone_ref(py)))
-    }
-
-    fn __str__(&self, py: Python<'_>) -> PyResult<String> {
-        Ok(self.message.bind(py).str()?.to_string())
-    }
-}
-
-/// The fields of `UnstableError` (which is also a `RuntimeError`).
-#[pyclass(extends = PyMpsError, subclass, frozen, module = "mpsflow._core", name = "_Unstable")]
-pub struct UnstableFields {
-    message: Py<PyAny>,
-    /// The step that failed (the simulation is still at ``step - 1``).
-    #[pyo3(get)]
-    step: u64,
-    /// The time that step would have reached [s].
-    #[pyo3(get)]
-    time: f64,
-    /// Index of the particle the failure is about.
-    #[pyo3(get)]
-    particle: i64,
-    /// What went wrong: a :class:`Cause`.
-    #[pyo3(get)]
-    cause: Py<PyAny>,
-}
-
-#[pymethods]
-impl UnstableFields {
-    #[new]
-    #[pyo3(
-        signature = (message, step = 0, time = 0.0, particle = -1, cause = None),
-        text_signature = "(message, step=0, time=0.0, particle=-1, cause='')"
-    )]
-    fn new(py: Python<'_>, message: Py<PyAny>, step: u64, time: f64, particle: i64, cause: Option<Py<PyAny>>) -> PyClassInitializer<Self> {
-        let cause = cause.unwrap_or_else(|| PyString::new(py, "").into_any().unbind());
-        PyClassInitializer::from(PyMpsError).add_subclass(UnstableFields { message, step, time, particle, cause })
-    }
-
-    /// `args`: the constructor's arguments, all five (keywords too).
-    #[pyo3(signature = (*_args, **_kwargs))]
-    fn __init__(slf: &Bound<'_, Self>, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
-        let me = slf.get();
-        let py = slf.py();
-        slf.setattr("args", (me.message.clone_ref(py), me.step, me.time, me.particle, me.cause.clone_ref(py)))
-    }
-
-    /// The cause's short name (``cause.kind``; None if the cause has none).
-    #[getter]
-    fn kind(&self, py: Python<'_>) -> PyResult<Option<Py<PyAny>>> {
-        let cause = self.cause.bind(py);
-        Ok(if cause.hasattr("kind")? { Some(cause.getattr("kind")?.unbind()) } else { None })
-    }
-
-    fn __str__(&self, py: Python<'_>) -> PyResult<String> {
-        Ok(self.message.bind(py).str()?.to_string())
-    }
-}
-
-/// A checkpoint file cannot be written or read back: missing, truncated, corrupted (its SHA-256
-/// checksum does not match), of another format version, or not a checkpoint at all.
-///
-/// Attributes
-/// ----------
-/// path : str
-///     The file.
-/// reason : str
-///     What is wrong with it.
-#[pyclass(extends = PyMpsError, subclass, frozen, module = "mpsflow._core", name = "CheckpointError")]
-pub struct CheckpointError {
-    message: String,
-    /// The file.
-    #[pyo3(get)]
-    path: String,
-    /// What is wrong with it.
-    #[pyo3(get)]
-    reason: String,
-}
-
-#[pymethods]
-impl CheckpointError {
-    #[new]
-    fn new(path: &Bound<'_, PyAny>, reason: String) -> PyResult<PyClassInitializer<Self>> {
-        let path = path.str()?;
-        let message = format!("checkpoint {}: {reason}", path.repr()?);
-        Ok(PyClassInitializer::from(PyMpsError).add_subclass(CheckpointError { message, path: path.to_string(), reason }))
-    }
-
-    /// `args`: ``(path, reason)``.
-    #[pyo3(signature = (*_args, **_kwargs))]
-    fn __init__(slf: &Bound<'_, Self>, _args: &Bound<'_, PyTuple>, _kwargs: Option<&Bound<'_, PyDict>>) -> PyResult<()> {
-        let me = slf.get();
-        slf.setattr("args", (me.path.as_str(), me.reason.as_str()))
-    }
-
-    fn __str__(&self) -> &str {
-        &self.message
-    }
-}
+use pyo3::types::{PyDict, PyFloat, PyInt, PyString, PyType};
 
 /// The arguments of `Cause(kind, message, fields)`.
 type CauseArgs<'py> = (String, String, Bound<'py, PyDict>);
@@ -309,71 +159,45 @@ impl UnstableCause {
     }
 }
 
-/// The two classes with two bases, made once.
+/// The exception classes, made once.
 struct Classes {
+    mps_error: Py<PyType>,
     invalid_parameter: Py<PyType>,
     unstable: Py<PyType>,
+    checkpoint: Py<PyType>,
 }
 
 static CLASSES: PyOnceLock<Classes> = PyOnceLock::new();
 
-/// `type(name, bases, {...})` in module `mpsflow._core`.
-fn class_with_bases<'py>(py: Python<'py>, name: &str, doc: &str, bases: Bound<'py, PyTuple>) -> PyResult<Py<PyType>> {
-    let namespace = PyDict::new(py);
-    namespace.set_item("__module__", "mpsflow._core")?;
-    namespace.set_item("__qualname__", name)?;
-    namespace.set_item("__doc__", doc)?;
-    Ok(py.get_type::<PyType>().call1((name, bases, namespace))?.cast_into::<PyType>()?.unbind())
-}
-
-const INVALID_PARAMETER_DOC: &str = "A parameter or input is outside what is allowed (also a ValueError).
-
-``InvalidParameterError(message, name='', value='', allowed='')``.
-
-Attributes
-----------
-name, value, allowed : str
-    The parameter, the value given, and what is allowed.
-";
-
-const UNSTABLE_DOC: &str = "A run went unstable (also a RuntimeError). The simulation keeps the state from before the failing step.
-
-``UnstableError(message, step=0, time=0.0, particle=-1, cause='')``.
-
-Attributes
-----------
-step : int
-    The step that failed (the simulation is still at ``step - 1``).
-time : float
-    The time that step would have reached [s].
-particle : int
-    Index of the particle the failure is about (for a failed pressure solve: the particle of the
-    unknown the solver names, else of the first unknown).
-cause : Cause
-    What went wrong, a typed value: ``cause.kind`` is one of ``'non_finite'``, ``'too_fast'``,
-    ``'courant'``, ``'through_wall'``, ``'out_of_domain'``, ``'solver'``; the variant's fields are
-    attributes (``cause.speed``, ``cause.limit``, ``cause.solver``, ...) and ``cause.fields``;
-    ``str(cause)`` is the message (see :class:`mpsflow._core.Cause`).
-kind : str
-    ``cause.kind``.
-";
+/// The source of the exception classes.
+const EXCEPTIONS: &str = include_str!("exceptions.py");
 
 fn classes(py: Python<'_>) -> PyResult<&'static Classes> {
     CLASSES.get_or_try_init(py, || {
-        let invalid_bases = PyTuple::new(py, [py.get_type::<InvalidParameterFields>(), py.get_type::<PyValueError>()])?;
-        let unstable_bases = PyTuple::new(py, [py.get_type::<UnstableFields>(), py.get_type::<PyRuntimeError>()])?;
+        let namespace = PyDict::new(py);
+        namespace.set_item("__name__", "mpsflow._core")?;
+        let code = CString::new(EXCEPTIONS).expect("exceptions.py has no NUL byte");
+        py.run(&code, Some(&namespace), None)?;
+        let class = |name: &str| -> PyResult<Py<PyType>> {
+            Ok(namespace.get_item(name)?.expect("exceptions.py defines the class").cast_into::<PyType>()?.unbind())
+        };
         Ok(Classes {
-            invalid_parameter: class_with_bases(py, "InvalidParameterError", INVALID_PARAMETER_DOC, invalid_bases)?,
-            unstable: class_with_bases(py, "UnstableError", UNSTABLE_DOC, unstable_bases)?,
+            mps_error: class("MpsError")?,
+            invalid_parameter: class("InvalidParameterError")?,
+            unstable: class("UnstableError")?,
+            checkpoint: class("CheckpointError")?,
         })
     })
 }
 
 /// Puts the exception classes into the module.
 pub fn add_to(m: &Bound<'_, PyModule>) -> PyResult<()> {
-    let c = classes(m.py())?;
-    m.add("InvalidParameterError", c.invalid_parameter.bind(m.py()))?;
-    m.add("UnstableError", c.unstable.bind(m.py()))
+    let py = m.py();
+    let c = classes(py)?;
+    m.add("MpsError", c.mps_error.bind(py))?;
+    m.add("InvalidParameterError", c.invalid_parameter.bind(py))?;
+    m.add("UnstableError", c.unstable.bind(py))?;
+    m.add("CheckpointError", c.checkpoint.bind(py))
 }
 
 /// The exception of `e`: an `InvalidParameterError` or an `UnstableError` with its typed cause.

@@ -43,7 +43,7 @@ fn option_value(v: &Bound<'_, PyAny>) -> PyResult<OptionValue> {
         return Ok(OptionValue::Bool(b));
     }
     if let Ok(s) = v.cast::<PyString>() {
-        return Ok(OptionValue::Text(s.to_str()?.to_owned()));
+        return Ok(OptionValue::Text(s.to_cow()?.into_owned()));
     }
     if let Ok(i) = v.extract::<i64>() {
         return Ok(OptionValue::Int(i));
@@ -503,11 +503,11 @@ mod _core {
     #[pymodule_export]
     use super::build_scene;
     #[pymodule_export]
-    use super::errors::{CheckpointError, PyMpsError, UnstableCause};
+    use super::errors::UnstableCause;
     #[pymodule_export]
     use super::{option_schema, resolve_parameters};
 
-    /// The exception classes with two bases (`InvalidParameterError`, `UnstableError`).
+    /// The exception classes (`MpsError`, `InvalidParameterError`, `UnstableError`, `CheckpointError`).
     #[pymodule_init]
     fn init(m: &pyo3::Bound<'_, pyo3::types::PyModule>) -> pyo3::PyResult<()> {
         super::errors::add_to(m)
