@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 
+import meshio
 import mpsflow as mf
 import numpy as np
 import pytest
@@ -262,14 +263,15 @@ def test_a_failed_checkpoint_write_leaves_the_previous_checkpoint_intact(tmp_pat
 def test_save_vtk_replaces_the_file_whole(tmp_path, monkeypatch):
     sim = mf.cases.dam_break(spacing=0.04, dt=2e-3)
     path = sim.save_vtk(str(tmp_path / "state.vtk"))
-    before = open(path).read()
+    before = open(path, "rb").read()
     sim.step(2)
     replaced = []
     real = os.replace
     monkeypatch.setattr(os, "replace", lambda a, b: (replaced.append((a, b)), real(a, b)))
     sim.save_vtk(path)
     assert replaced and replaced[0][1] == path and replaced[0][0] != path, "written elsewhere, then renamed over the file"
-    assert open(path).read() != before and "step 2" in open(path).read()
+    assert open(path, "rb").read() != before
+    np.testing.assert_array_equal(meshio.read(path).point_data["pressure"], sim.pressure)  # the state after step 2
     assert os.listdir(tmp_path) == ["state.vtk"]
 
 

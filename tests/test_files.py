@@ -27,12 +27,13 @@ def test_save_vtk_is_read_back_by_meshio_with_every_point_and_value(tmp_path, st
     sim = stepped
     path = sim.save_vtk(str(tmp_path / f"state{suffix}"))
     mesh = meshio.read(path)  # meshio picks the reader by suffix: legacy VTK or VTK XML
+    assert open(path, "rb").read().startswith(b"# vtk DataFile Version 4.2\n" if suffix == ".vtk" else b"<?xml")
     n = len(sim.positions)
     # full precision: the points and values come back exactly (2-D: z = 0 added)
     np.testing.assert_array_equal(mesh.points, np.column_stack([sim.positions, np.zeros(n)]))
     np.testing.assert_array_equal(mesh.point_data["velocity"], np.column_stack([sim.velocities, np.zeros(n)]))
     np.testing.assert_array_equal(mesh.point_data["pressure"].ravel(), sim.pressure)
-    np.testing.assert_array_equal(mesh.point_data["kind"].ravel(), sim.kind.astype(float))  # legacy SCALARS: (N, 1)
+    np.testing.assert_array_equal(mesh.point_data["kind"].ravel(), sim.kind.astype(float))
     np.testing.assert_array_equal(mesh.point_data["porosity"].ravel(), sim.porosity)
     np.testing.assert_array_equal(mesh.point_data["number_density"].ravel(), sim.number_density)
     assert mesh.cells[0].type == "vertex" and len(mesh.cells[0].data) == n
@@ -50,18 +51,35 @@ def test_save_vtk_of_the_fluid_alone_and_before_the_first_step(tmp_path):
 
 def test_write_vtk_in_3d_and_in_either_format_whatever_the_name(tmp_path):
     rng = np.random.default_rng(1)
-    points, velocity, p = rng.random((7, 3)), rng.random((7, 3)), rng.random(7)
-    for path, fmt in ((tmp_path / "a.vtk", None), (tmp_path / "b.vtu", None), (tmp_path / "c.dat", "vtu"), (tmp_path / "d.vtu", "vtk")):
-        files.write_vtk(path, points, {"velocity": velocity, "p": p}, format=fmt)
-        mesh = files.read_vtk(path, format=fmt)
+    points, velocity, p, kind = rng.random((7, 3)), rng.random((7, 3)), rng.random(7), np.arange(7, dtype=np.int32)
+    cases = [("a.vtk", None, "vtk"), ("b.vtu", None, "vtu"), ("c.dat", "vtu", "vtu"), ("d.vtu", "vtk", "vtk"), ("e.dat", None, "vtu")]
+    for name, fmt, written in cases:
+        files.write_vtk(tmp_path / name, points, {"velocity": velocity, "p": p, "kind": kind}, format=fmt)
+        mesh = files.read_vtk(tmp_path / name, format=fmt)
         np.testing.assert_array_equal(mesh.points, points)
         np.testing.assert_array_equal(mesh.point_data["velocity"], velocity)
         np.testing.assert_array_equal(mesh.point_data["p"], p)
-    assert (tmp_path / "a.vtk").read_text().startswith("# vtk DataFile")
-    assert (tmp_path / "c.dat").read_bytes().startswith(b"<?xml")
-    assert sorted(os.listdir(tmp_path)) == ["a.vtk", "b.vtu", "c.dat", "d.vtu"]  # no temporary files left
+        np.testing.assert_array_equal(mesh.point_data["kind"], kind)
+        for values in [mesh.points, *mesh.point_data.values()]:
+            assert values.dtype.isnative  # legacy VTK is big-endian on disk
+        assert mesh.point_data["kind"].dtype == np.int32 and mesh.point_data["p"].shape == (7,)
+        # meshio wrote it: legacy binary VTK 4.2 (every ParaView reads it) or VTK XML
+        head = (tmp_path / name).read_bytes()[:60]
+        assert head.startswith(b"# vtk DataFile Version 4.2\nwritten by meshio" if written == "vtk" else b"<?xml"), name
+        assert meshio.read(tmp_path / name, file_format=written).points.shape == (7, 3)
+    assert sorted(os.listdir(tmp_path)) == ["a.vtk", "b.vtu", "c.dat", "d.vtu", "e.dat"]  # no temporary files left
     with pytest.raises(ValueError, match="format"):
-        files.write_vtk(tmp_path / "e.vtk", points, {}, format="vtp")
+        files.write_vtk(tmp_path / "f.vtk", points, {}, format="vtp")
+    with pytest.warns(DeprecationWarning, match="title"):
+        files.write_vtk(tmp_path / "g.vtu", points, {}, title="no longer written")
+
+
+def test_the_package_has_one_vtk_writer():
+    # every VTK file is written by meshio through files.write_vtk: no module writes VTK by hand
+    for path in PACKAGE.rglob("*.py"):
+        text = path.read_text()
+        for mark in ("# vtk DataFile", "POINT_DATA", "UnstructuredGrid", "POLYDATA"):
+            assert mark not in text, (path.name, mark)
 
 
 def test_output_snapshots_go_through_the_same_writer(tmp_path, stepped):

@@ -1,5 +1,6 @@
 """Bad input raises a clear error naming the parameter; an unstable run stops and keeps its state."""
 
+import meshio
 import mpsflow as mf
 import numpy as np
 import pytest
@@ -176,10 +177,9 @@ def test_save_vtk_writes_every_particle(tmp_path):
     sim = mf.Simulation(small_scene(), dt=1e-3)
     sim.step(2)
     path = sim.save_vtk(str(tmp_path / "state.vtk"))
-    text = open(path).read().splitlines()
+    mesh = meshio.read(path)  # legacy VTK, written by meshio
     n = len(sim.positions)
-    assert text[0].startswith("# vtk DataFile") and f"POINTS {n} double" in text
+    assert open(path, "rb").read().startswith(b"# vtk DataFile") and mesh.points.shape == (n, 3)
     # the first point is the first particle, with z = 0 added in 2-D
-    first = [float(v) for v in text[text.index(f"POINTS {n} double") + 1].split()]
-    np.testing.assert_allclose(first, list(sim.positions[0]) + [0.0], rtol=1e-8)
-    assert "SCALARS pressure double 1" in text and "VECTORS velocity double" in text
+    np.testing.assert_allclose(mesh.points[0], list(sim.positions[0]) + [0.0], rtol=1e-8)
+    assert mesh.point_data["pressure"].shape == (n,) and mesh.point_data["velocity"].shape == (n, 3)

@@ -9,10 +9,10 @@
   :func:`append_csv` grows a time series by whole rows; :func:`read_rows` reads a table as rows
   of strings and :func:`read_csv` as columns of floats. The readers skip blank lines and comment
   lines (starting with ``#``: the reference data's headers naming their sources).
-* **VTK** — :func:`write_vtk` writes points with point data through one path: VTK XML (``.vtu``,
-  by `meshio <https://github.com/nschloe/meshio>`_) or, for any other name, legacy ASCII VTK
-  (an unstructured grid of vertex cells with ``SCALARS``/``VECTORS`` point data, which
-  ``meshio.read`` and ParaView read back). :func:`read_vtk` reads either back (by meshio).
+* **VTK** — :func:`write_vtk` writes points with point data through one writer,
+  `meshio <https://github.com/nschloe/meshio>`_: an unstructured grid of vertex cells as VTK XML
+  (``.vtu``, and any name but ``.vtk``) or, for a ``.vtk`` name, legacy binary VTK 4.2; ParaView
+  and ``meshio.read`` read either. :func:`read_vtk` reads either back (by meshio).
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ import csv
 import io
 import os
 import tempfile
+import warnings
 from pathlib import Path
 from typing import Any, Iterable, Iterator, Mapping, Optional, Sequence, Union
 
@@ -142,69 +143,51 @@ def _pad3(a: Any) -> np.ndarray:
     return np.column_stack([a, np.zeros((len(a), 3 - a.shape[1]))])
 
 
-def _legacy_vtk(points: np.ndarray, point_data: Mapping[str, np.ndarray], title: str) -> str:
-    """Legacy ASCII VTK text: an unstructured grid of one vertex cell per point, 3-component
-    arrays as ``VECTORS``, others as ``SCALARS`` (full precision, ``repr``)."""
-    n = len(points)
-
-    def numbers(a: np.ndarray) -> list[str]:
-        return [" ".join(map(repr, row)) for row in a.tolist()] if a.ndim == 2 else [repr(v) for v in a.tolist()]
-
-    lines = [
-        "# vtk DataFile Version 3.0",
-        " ".join(title.split())[:255] or "mpsflow",
-        "ASCII",
-        "DATASET UNSTRUCTURED_GRID",
-        f"POINTS {n} double",
-        *numbers(points),
-        f"CELLS {n} {2 * n}",
-        *(f"1 {k}" for k in range(n)),
-        f"CELL_TYPES {n}",
-        *(["1"] * n),
-        f"POINT_DATA {n}",
-    ]
-    for name, values in point_data.items():
-        a = np.asarray(values, dtype=float)
-        if a.ndim == 2:
-            lines += [f"VECTORS {name} double", *numbers(a)]
-        else:
-            lines += [f"SCALARS {name} double 1", "LOOKUP_TABLE default", *numbers(a)]
-    return "\n".join(lines) + "\n"
+#: meshio's writer of each format: VTK XML, and legacy VTK 4.2 (read by every ParaView and VisIt;
+#: meshio's default legacy version, 5.1, needs a reader of VTK 9 or newer)
+_MESHIO_FORMAT = {"vtu": "vtu", "vtk": "vtk42"}
 
 
 def _vtk_format(path: PathLike) -> str:
-    return "vtu" if Path(path).suffix.lower() == ".vtu" else "vtk"
+    return "vtk" if Path(path).suffix.lower() == ".vtk" else "vtu"
 
 
-def write_vtk(path: PathLike, points: Any, point_data: Mapping[str, Any], title: str = "mpsflow", format: Optional[str] = None) -> Path:
+def write_vtk(
+    path: PathLike, points: Any, point_data: Mapping[str, Any], title: Optional[str] = None, format: Optional[str] = None
+) -> Path:
     """Writes ``points`` ((N, 2) or (N, 3) [m]; 2-D gets a third coordinate 0) with
     ``point_data`` (name → (N,) or (N, 3) array; (N, 2) vectors padded like the points) as one
-    vertex cell per point, atomically. ``format`` ``"vtu"`` (the default for a ``.vtu`` name)
-    gives VTK XML (meshio: binary, zlib-compressed); ``"vtk"`` (the default for any other name)
-    legacy ASCII VTK with ``title`` as its title line (VECTORS and SCALARS, doubles at full
-    precision). Both are read back by :func:`read_vtk` (``meshio.read``) and by ParaView.
-    Returns the path."""
+    vertex cell per point, atomically, by `meshio <https://github.com/nschloe/meshio>`_ (the one
+    VTK writer of the package). ``format`` ``"vtu"`` (the default for any name but ``.vtk``)
+    gives VTK XML (binary, zlib-compressed); ``"vtk"`` (the default for a ``.vtk`` name) legacy
+    binary VTK 4.2. Both are read back exactly by :func:`read_vtk` (``meshio.read``) and by
+    ParaView. ``title`` is no longer written (meshio writes its own header; the legacy title
+    line held it before): passing one warns (DeprecationWarning). Returns the path."""
     fmt = _vtk_format(path) if format is None else format
-    if fmt not in ("vtu", "vtk"):
+    if fmt not in _MESHIO_FORMAT:
         raise ValueError(f"format {format!r}: 'vtu' or 'vtk'")
+    if title is not None:
+        warnings.warn("write_vtk: title is no longer written (meshio writes the header)", DeprecationWarning, stacklevel=2)
+    import meshio
+
     pts = _pad3(points)
     data = {k: _pad3(v) if np.ndim(v) == 2 else np.asarray(v) for k, v in point_data.items()}
-    if fmt == "vtu":
-        import meshio
-
-        mesh = meshio.Mesh(pts, [("vertex", np.arange(len(pts), dtype=np.int64).reshape(-1, 1))], point_data=data)
-        with atomic_path(path) as tmp:
-            meshio.write(str(tmp), mesh, file_format="vtu")
-        return Path(path)
-    return atomic_write(path, _legacy_vtk(pts, data, title))
+    mesh = meshio.Mesh(pts, [("vertex", np.arange(len(pts), dtype=np.int64).reshape(-1, 1))], point_data=data)
+    with atomic_path(path) as tmp:
+        meshio.write(str(tmp), mesh, file_format=_MESHIO_FORMAT[fmt])
+    return Path(path)
 
 
 def read_vtk(path: PathLike, format: Optional[str] = None) -> Any:
-    """A file of :func:`write_vtk` read back by meshio (``format`` as there: by default ``"vtu"``
-    for a ``.vtu`` name, legacy ``"vtk"`` otherwise): a ``meshio.Mesh`` with ``points`` (N, 3)
-    and ``point_data``, scalars as (N,) arrays (meshio reads legacy SCALARS as (N, 1))."""
+    """A file of :func:`write_vtk` read back by meshio (``format`` as there: by default legacy
+    ``"vtk"`` for a ``.vtk`` name, ``"vtu"`` otherwise): a ``meshio.Mesh`` with ``points`` (N, 3)
+    and ``point_data``, in the machine's byte order (legacy VTK stores big-endian), scalars as
+    (N,) arrays."""
     import meshio
 
     mesh = meshio.read(os.fspath(path), file_format=_vtk_format(path) if format is None else format)
-    mesh.point_data = {k: v[:, 0] if v.ndim == 2 and v.shape[1] == 1 else v for k, v in mesh.point_data.items()}
+    mesh.points = mesh.points.astype(mesh.points.dtype.newbyteorder("="))
+    mesh.point_data = {
+        k: (v[:, 0] if v.ndim == 2 and v.shape[1] == 1 else v).astype(v.dtype.newbyteorder("=")) for k, v in mesh.point_data.items()
+    }
     return mesh

@@ -371,11 +371,13 @@ class Simulation:
 
     # --- output ------------------------------------------------------------------------
     def save_vtk(self, path: str, fluid_only: bool = False) -> str:
-        """Writes the particles for ParaView (:func:`mpsflow.files.write_vtk`, atomically): points
-        with velocity, pressure, kind, porosity and number density (0 before the first step), as
-        VTK XML for a ``.vtu`` path, else as legacy ASCII VTK (an unstructured grid of vertex
-        cells titled with the time and step); ``meshio.read`` reads either back. 2-D points get
-        z = 0 (the vertical axis of the simulation becomes y). Returns the path written."""
+        """Writes the particles for ParaView (:func:`mpsflow.files.write_vtk`, by meshio,
+        atomically): points with velocity, pressure, kind, porosity and number density (0 before
+        the first step), as VTK XML for any name but ``.vtk`` and as legacy binary VTK for a
+        ``.vtk`` name (before, any name but ``.vtu`` got hand-written legacy ASCII VTK whose title
+        line held the time and step; the file no longer holds them). ``meshio.read`` reads either
+        back, exactly. 2-D points get z = 0 (the vertical axis of the simulation becomes y).
+        Returns the path written."""
         from .files import write_vtk
 
         keep = self.fluid if fluid_only else np.ones(len(self.kind), dtype=bool)
@@ -387,7 +389,7 @@ class Simulation:
             "porosity": self.porosity[keep],
             "number_density": self.number_density[keep] if len(self.number_density) == len(keep) else np.zeros(n),
         }
-        write_vtk(path, self.positions[keep], fields, title=f"mpsflow t = {self.time:.6g} s, step {self.steps}")
+        write_vtk(path, self.positions[keep], fields)
         return path
 
     # --- probes --------------------------------------------------------------------------
