@@ -64,7 +64,7 @@ class Simulation:
         ``clip_negative_pressure``, ``gradient`` ("own" | "min")
         ``gradient_correction`` (bool, default False): the corrective matrix of Khayyer & Gotoh
         (2011) in the pressure gradient, exact for linear pressure on any arrangement (see the
-        README's stability table for what it changes)
+        stability page, docs/stability/index.md, for what it changes)
         ``pressure_model`` ("laplacian" | "constraint"): "laplacian" (default) is the paper's
         pair, the pressure equation (12) and the gradient model (5); "constraint" takes the
         pressure as the multiplier of each particle's number-density constraint n = n0 — the

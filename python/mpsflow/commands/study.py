@@ -12,8 +12,8 @@ the engine has no unpreconditioned CG), Laplacian radius, PPE source scheme and,
 (default ``mpsflow-study/``): ``study.csv``, ``study.md``, ``convergence.md`` (observed orders in
 l0 and Δt) and ``accuracy_cost.png`` (error against wall time, log–log, one curve per knob, the
 defaults marked, the Pareto front drawn). ``--quick`` runs fewer, coarser settings (a few minutes);
-the full study (52 runs) took 768 s on this project's 2-core machine (README, "Accuracy against
-cost"). See :mod:`mpsflow.studies.accuracy`.
+the full study (52 runs) took 768 s on this project's 2-core machine (docs/study/index.md,
+"Accuracy against cost"). See :mod:`mpsflow.studies.accuracy`.
 """
 
 from __future__ import annotations

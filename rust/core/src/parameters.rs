@@ -198,7 +198,7 @@ impl Default for Parallel {
 impl<const D: usize> Parameters<D> {
     /// The default: [`Parameters::mps_basic`] plus particle shifting (A = 2, Lind et al. 2012),
     /// which takes a third off the spurious speeds of a tank at rest and the 2.5 % bias off its
-    /// pressure (see the README's validation table), and the porous pressure equation in
+    /// pressure (see docs/validation.md), and the porous pressure equation in
     /// divergence form ([`PorousPressure::HarmonicMean`]), which keeps a surge's pressure at a
     /// porosity jump into fine sand under 2 ρgH (eq. 12's local source: 2.16 ρgH).
     /// In 3-D its fluid–wall collision distance is 0.8 l0 ([`Collision::closing_walls`]).
