@@ -4,8 +4,10 @@ documentation site builds with warnings as errors (with the docs extra installed
 
 The examples: each ```python block runs on its own in an empty folder (a fresh interpreter), each
 ```bash block with bash -e there (``mpsflow`` is this interpreter's ``python -m mpsflow``). A block
-that is not to be run (a long job, the install itself) has a mark with the reason on the line
-right before its fence: ``<!-- not run: takes 90 s -->``. A ```python block followed by a line
+that is not to be run here (the install itself, CI's own command, a job needing a service) has a
+mark with the reason on the line right before its fence: ``<!-- not run: compiles the engine -->``;
+one that runs longer than CI's examples should is marked ``<!-- slow: about a minute -->`` and runs
+under ``pytest -m slow``. A ```python block followed by a line
 "prints" and a ```text block must print that text exactly. Blocks of other languages (``text``,
 ``toml``) are shown, not run; a fence without a language is refused, so that no example goes
 untested by accident."""
@@ -33,6 +35,9 @@ RUN = {"python", "bash"}
 SHOWN = {"text", "toml"}
 """The languages whose blocks are only shown."""
 MARK = re.compile(r"^<!-- not run: (.*\S.*) -->$")
+SLOW = re.compile(r"^<!-- slow: (.*\S.*) -->$")
+"""A block that runs, but longer than CI's examples should: under ``pytest -m slow``."""
+SLOW_TIMEOUT = 600
 TIMEOUT = 60
 """Seconds one example may take (they are meant to take a few)."""
 
@@ -45,6 +50,7 @@ class Block:
     code: str
     not_run: Optional[str]  # the reason, from the mark before the fence
     prints: Optional[str]  # the text the block must print, if the page shows it
+    slow: Optional[str] = None  # the reason it runs under -m slow, from the mark before the fence
 
     @property
     def id(self) -> str:
@@ -69,8 +75,9 @@ def blocks(page: pathlib.Path) -> list[Block]:
         end = next((j for j in range(k + 1, len(lines)) if lines[j].startswith("```")), None)
         assert end is not None, f"{page}:{k + 1}: a fence that is never closed"
         before = next((lines[j].strip() for j in range(start - 1, -1, -1) if lines[j].strip()), "")
-        mark = MARK.match(before)
-        out.append(Block(page, start + 1, language, "\n".join(lines[start + 1 : end]) + "\n", mark.group(1) if mark else None, None))
+        mark, slow = MARK.match(before), SLOW.match(before)
+        code = "\n".join(lines[start + 1 : end]) + "\n"
+        out.append(Block(page, start + 1, language, code, mark.group(1) if mark else None, None, slow.group(1) if slow else None))
         k = end + 1
     # "prints" and a text block right after a python block: its expected output
     for a, b in zip(out, out[1:]):
@@ -82,7 +89,8 @@ def blocks(page: pathlib.Path) -> list[Block]:
 
 
 ALL = [b for p in pages() for b in blocks(p)]
-RUNNABLE = [b for b in ALL if b.language in RUN and b.not_run is None]
+RUNNABLE = [b for b in ALL if b.language in RUN and b.not_run is None and b.slow is None]
+LONG = [b for b in ALL if b.language in RUN and b.slow is not None]
 
 
 def test_every_block_has_a_language_and_only_the_marked_ones_are_left_out():
@@ -123,6 +131,17 @@ def shim(tmp_path_factory):
 
 @pytest.mark.parametrize("block", RUNNABLE, ids=[b.id for b in RUNNABLE])
 def test_the_example_runs_as_written(block, tmp_path, shim):
+    run_block(block, tmp_path, shim, TIMEOUT)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("block", LONG, ids=[b.id for b in LONG])
+def test_the_long_example_runs_as_written(block, tmp_path, shim):
+    run_block(block, tmp_path, shim, SLOW_TIMEOUT)
+
+
+def run_block(block: Block, tmp_path: pathlib.Path, shim: pathlib.Path, timeout: int) -> None:
+    """Runs a block in an empty folder with this interpreter's mpsflow; checks what it prints."""
     env = dict(os.environ, MPLBACKEND="Agg", PATH=f"{shim}{os.pathsep}{os.environ.get('PATH', '')}")
     package = str(pathlib.Path(mf.__file__).resolve().parents[1])  # the mpsflow under test
     env["PYTHONPATH"] = os.pathsep.join(p for p in (package, os.environ.get("PYTHONPATH")) if p)
@@ -131,7 +150,7 @@ def test_the_example_runs_as_written(block, tmp_path, shim):
         command = [sys.executable, "example.py"]
     else:
         command = ["bash", "-e", "-o", "pipefail", "-c", block.code]
-    out = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=TIMEOUT)
+    out = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout)
     assert out.returncode == 0, f"{block.id} failed:\n{block.code}\n--- stdout\n{out.stdout}\n--- stderr\n{out.stderr}"
     if block.prints is not None:
         assert out.stdout == block.prints, f"{block.id} printed\n{out.stdout}\nwhere the page says\n{block.prints}"

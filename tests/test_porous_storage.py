@@ -32,7 +32,11 @@ def settled():
     x = sim.positions[sim.fluid]
 
     def level(lo, hi):
-        tops = [x[(x[:, 0] >= a) & (x[:, 0] < a + L0), 1].max() for a in np.arange(lo, hi - 1e-9, L0) if ((x[:, 0] >= a) & (x[:, 0] < a + L0)).any()]
+        tops = [
+            x[(x[:, 0] >= a) & (x[:, 0] < a + L0), 1].max()
+            for a in np.arange(lo, hi - 1e-9, L0)
+            if ((x[:, 0] >= a) & (x[:, 0] < a + L0)).any()
+        ]
         return float(np.mean(tops)) + 0.5 * L0
 
     return level(0.01, FREE - 0.01), level(FREE + 0.01, FREE + MEDIUM - 0.01)
@@ -46,7 +50,9 @@ def test_the_papers_model_stores_the_water_as_if_there_were_no_grains(settled):
         assert h == pytest.approx(no_grains, abs=L0)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 15: the volume-conserving porous model is not built yet (docs/porous/volume_model_attempt.md)")
+@pytest.mark.xfail(
+    strict=True, reason="issue 15: the volume-conserving porous model is not built yet (docs/porous/volume_model_attempt.md)"
+)
 def test_a_medium_stores_n_of_its_bulk_volume(settled):
     by_volume = FREE * HEIGHT / (FREE + POROSITY * MEDIUM)  # 0.136 m
     for h in settled:

@@ -1,5 +1,9 @@
-"""Benchmarks (not tests): ``python -m mpsflow.bench engine|solver|scaling|accuracy|effects [--quick] [--out FILE]``
+"""Benchmarks (not tests): ``python -m mpsflow.bench engine|solver|scaling|accuracy|effects|peers [--quick] [--out FILE]``
 (``mpsflow.bench`` is this module, :mod:`mpsflow.studies.bench`, under its command-line name).
+
+``peers`` runs MPS-Basic's own dam break in MPS-Basic (``--mps-basic PATH`` to its binary) and in
+mpsflow, rounds alternated, and writes the table of speed and surge fronts (see
+:mod:`mpsflow.studies.peers`).
 
 ``solver`` compares pressure-solver variants (and the default on two threads) in one process (see
 :func:`solver`).
@@ -435,19 +439,29 @@ def main(argv: list[str] | None = None) -> None:
         dim, spacing, threads, steps = int(argv[1]), float(argv[2]), int(argv[3]), int(argv[4])
         print(json.dumps(run_case(dim, spacing, threads, steps, json.loads(argv[5]) if len(argv) > 5 else None)))
         return
+    if argv and argv[0] == "_peer":
+        from .peers import child
+
+        child(argv[1:])
+        return
     parser = argparse.ArgumentParser(
         prog="python -m mpsflow.bench", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    parser.add_argument("what", choices=["engine", "solver", "scaling", "accuracy", "effects"])
+    parser.add_argument("what", choices=["engine", "solver", "scaling", "accuracy", "effects", "peers"])
     parser.add_argument("--quick", action="store_true", help="fewer, coarser cases")
     parser.add_argument("--steps", type=int, default=100, help="steps timed per case (default 100)")
     parser.add_argument(
         "--options", default="{}", help='engine: further Simulation options as JSON, e.g. \'{"cg_kernel": "faer"}\' (the solver before)'
     )
     parser.add_argument(
-        "--repeats", type=int, default=None, help="solver: rounds per case (default 9); engine: runs per case, the median kept (default 3)"
+        "--repeats",
+        type=int,
+        default=None,
+        help="solver: rounds per case (default 9); engine: runs per case, the median kept (default 3); peers: rounds (default 5)",
     )
     parser.add_argument("--out", default=None, help="where to write the Markdown table (default bench-WHAT.md)")
+    parser.add_argument("--mps-basic", default=None, help="peers: MPS-Basic's mps binary (<its sources>/build/mps)")
+    parser.add_argument("--until", type=float, default=0.6, help="peers: simulated time of each run [s] (default 0.6)")
     args = parser.parse_args(argv)
     out = args.out or f"bench-{args.what}.md"
     if args.what == "engine":
@@ -458,6 +472,12 @@ def main(argv: list[str] | None = None) -> None:
         scaling(20 if args.steps == 100 else args.steps, out, args.repeats or 7)
     elif args.what == "effects":
         effects(args.quick, args.steps, out)
+    elif args.what == "peers":
+        from .peers import peers
+
+        if args.mps_basic is None:
+            parser.error("peers needs --mps-basic PATH, MPS-Basic's mps binary (built as in the peer recipe)")
+        peers(args.mps_basic, args.repeats or 5, out, end=args.until)
     else:
         accuracy(args.quick, out)
 
