@@ -66,6 +66,7 @@ nav:
       - Full study, table: study/full/study.md
       - Full study, orders: study/full/convergence.md
       - Speed: bench/index.md
+      - Beside MPS-Basic: bench/peers.md
       - Engine benchmark: bench/engine.md
       - Scaling: bench/scaling.md
       - Two-level solver: bench/solver.md
