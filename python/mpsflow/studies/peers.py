@@ -110,9 +110,9 @@ def surge_front(x: np.ndarray, l0: float) -> float:
     raise ValueError("no fluid particle has two fluid neighbours within 1.5 l0")
 
 
-def read_mps_basic_fronts(output: pathlib.Path, l0: float) -> dict[float, float]:
-    """The surge front at each time of :data:`FRONT_TIMES` from MPS-Basic's ``prof/`` snapshots
-    (the first snapshot at or after it)."""
+def read_mps_basic_fronts(output: pathlib.Path, l0: float, end: float) -> dict[float, float]:
+    """The surge front at each time of :data:`FRONT_TIMES` up to ``end`` from MPS-Basic's
+    ``prof/`` snapshots (the first snapshot at or after it)."""
     snapshots = []
     for path in sorted((output / "prof").glob("output_*.prof")):
         with open(path) as f:
@@ -120,7 +120,7 @@ def read_mps_basic_fronts(output: pathlib.Path, l0: float) -> dict[float, float]
             data = np.loadtxt(f, skiprows=1, ndmin=2)
         snapshots.append((t, data))
     fronts = {}
-    for when in FRONT_TIMES:
+    for when in (w for w in FRONT_TIMES if w <= end + 1e-12):
         t, data = next((t, d) for t, d in snapshots if t >= when - 1e-9)
         fluid = data[data[:, 0] == FLUID]
         fronts[when] = surge_front(fluid[:, 1:3], l0)
@@ -190,7 +190,7 @@ def peers(mps_basic: str, rounds: int, out: str, l0: float = SPACING, dt: float 
                     output = pathlib.Path(scratch) / f"mb_{r}"
                     output.mkdir()
                     wall, cpu, _ = _timed([str(binary), "--setting", str(settings), "--output", str(output)], env=env)
-                    fronts = read_mps_basic_fronts(output, l0)
+                    fronts = read_mps_basic_fronts(output, l0, end)
                     results[name].append({"wall": wall, "cpu": cpu, "fronts": fronts})
                 else:
                     args = [
@@ -215,14 +215,15 @@ def peers(mps_basic: str, rounds: int, out: str, l0: float = SPACING, dt: float 
 def markdown(results: dict[str, list[dict]], l0: float, dt: float, end: float, rounds: int) -> str:
     """The table of :func:`peers`."""
     base = results["MPS-Basic"]
+    times = [t for t in FRONT_TIMES if t <= end + 1e-12]
     lines = [
         f"MPS-Basic's 2-D dam break, l0 = {l0 * 1000:g} mm, Δt = {dt:g} s, 0–{end:g} s, one thread each, {rounds} rounds alternated "
         f"(`python -m mpsflow.bench peers`; each run a child process, wall time of the whole process).",
         "",
         "| code | wall s per simulated s (median) | ratio to MPS-Basic per round: median (range) | speed-up (median) "
-        + "".join(f"| front at {t:g} s [m] (vs MPS-Basic) " for t in FRONT_TIMES)
+        + "".join(f"| front at {t:g} s [m] (vs MPS-Basic) " for t in times)
         + "|",
-        "|---|---|---|---" + "|---" * len(FRONT_TIMES) + "|",
+        "|---|---|---|---" + "|---" * len(times) + "|",
     ]
     for name, runs in results.items():
         per_second = statistics.median(r["wall"] for r in runs) / end
@@ -233,7 +234,7 @@ def markdown(results: dict[str, list[dict]], l0: float, dt: float, end: float, r
             ratio = f"{statistics.median(ratios):.3f} ({min(ratios):.3f}–{max(ratios):.3f})"
             speedup = f"{1 / statistics.median(ratios):.2f}×"
         fronts = ""
-        for t in FRONT_TIMES:
+        for t in times:
             front = statistics.median(r["fronts"][t] for r in runs)
             ref = statistics.median(b["fronts"][t] for b in base)
             fronts += f"| {front:.3f}" + ("" if name == "MPS-Basic" else f" ({100 * (front - ref) / ref:+.1f} %)") + " "
