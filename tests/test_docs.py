@@ -180,8 +180,8 @@ API_MODULES = [
 ]
 """The modules the API reference documents: the library and the studies; not the command line
 (``mpsflow.cli``, ``mpsflow.commands``: ``mpsflow --help``), the progress bar's helper or the
-benchmarks' old name (``mpsflow.bench``)."""
-NOT_DOCUMENTED = {"mpsflow.cli", "mpsflow.commands", "mpsflow.progress", "mpsflow.bench", "mpsflow.studies.bench"}
+benchmarks (``mpsflow.bench``: ``python -m mpsflow.bench --help``)."""
+NOT_DOCUMENTED = {"mpsflow.cli", "mpsflow.commands", "mpsflow.progress", "mpsflow.bench", "mpsflow.studies.bench", "mpsflow.studies.peers"}
 
 
 def _modules_in_the_package() -> set[str]:

@@ -54,7 +54,9 @@ def test_ci_builds_installs_and_runs_the_wheel_after_the_readme_test_command():
     (abi3,) = [f for f in toml("rust/python/Cargo.toml")["dependencies"]["pyo3"]["features"] if f.startswith("abi3-py")]
     lines = (ROOT / ".ci" / "run").read_text().splitlines()
     test_command = lines.index("pip install '.[test]' && python -m pytest && cargo test")
-    assert lines[test_command + 1].startswith("bash .ci/wheel")
+    # the line after it stops CI when it failed (set -e does not see a failing && list)
+    assert lines[test_command + 1].startswith("[ $? -eq 0 ] || {") and "exit 1" in lines[test_command + 1]
+    assert lines[test_command + 2].startswith("bash .ci/wheel")
     wheel = (ROOT / ".ci" / "wheel").read_text()
     # the tag .ci/wheel checks is the one the abi3 feature gives
     assert "--zig --compatibility manylinux_2_28" in wheel and f"cp{abi3.removeprefix('abi3-py')}-abi3-manylinux_2_28_x86_64" in wheel
