@@ -144,19 +144,12 @@ def run_mpsflow(l0: float, dt: float, end: float, options: dict) -> dict:
     sim = mpsflow_dam_break(l0, dt, **options)
     fronts = {}
     start = time.perf_counter()
-    for when in sorted(set(FRONT_TIMES) | {end}):
-        if when > end + 1e-12:
-            break
+    for when in (w for w in FRONT_TIMES if w <= end + 1e-12):
         sim.run(until=when, progress=False)
-        fronts[when] = surge_front(sim.positions[sim.fluid], l0) if when in FRONT_TIMES else None
+        fronts[str(when)] = surge_front(sim.positions[sim.fluid], l0)  # a few ms against the run
+    sim.run(until=end, progress=False)
     wall = time.perf_counter() - start
-    # the fronts' own cost (a KD-tree at three times) is negligible against the run
-    return {
-        "wall": wall,
-        "fronts": {str(k): v for k, v in fronts.items() if v is not None},
-        "particles": len(sim.positions),
-        "steps": sim.steps,
-    }
+    return {"wall": wall, "fronts": fronts, "particles": len(sim.positions), "steps": sim.steps}
 
 
 def _timed(command: list[str], env: dict | None = None, stdout=subprocess.DEVNULL) -> tuple[float, float, subprocess.CompletedProcess]:

@@ -65,17 +65,20 @@ impl<const D: usize> Particles<D> {
     }
     /// Keeps the particles whose flag is set, in order.
     pub fn retain(&mut self, keep: &[bool]) {
-        fn filter<T: Copy>(v: &mut Vec<T>, keep: &[bool]) {
-            let mut k = keep.iter();
-            v.retain(|_| *k.next().unwrap());
-        }
-        filter(&mut self.position, keep);
-        filter(&mut self.velocity, keep);
-        filter(&mut self.pressure, keep);
-        filter(&mut self.kind, keep);
-        filter(&mut self.medium, keep);
+        retain_flagged(&mut self.position, keep);
+        retain_flagged(&mut self.velocity, keep);
+        retain_flagged(&mut self.pressure, keep);
+        retain_flagged(&mut self.kind, keep);
+        retain_flagged(&mut self.medium, keep);
     }
     pub fn count(&self, kind: Kind) -> usize {
         self.kind.iter().filter(|&&k| k == kind).count()
     }
+}
+
+/// Keeps the entries of a per-particle array whose flag is set, in order (as
+/// [`Particles::retain`] does with the particles' own arrays).
+pub fn retain_flagged<T>(v: &mut Vec<T>, keep: &[bool]) {
+    let mut k = keep.iter();
+    v.retain(|_| *k.next().unwrap());
 }

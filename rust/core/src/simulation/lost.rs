@@ -6,6 +6,7 @@
 
 use super::Simulation;
 use crate::health::{self, LostParticles};
+use crate::particles::retain_flagged;
 
 impl<const D: usize> Simulation<D> {
     /// Removes the fluid particles outside the domain (after a healthy step) and counts them. The
@@ -19,16 +20,16 @@ impl<const D: usize> Simulation<D> {
             return;
         };
         let n = keep.len();
-        fn filter<T>(v: &mut Vec<T>, keep: &[bool]) {
-            if v.len() == keep.len() {
-                let mut k = keep.iter();
-                v.retain(|_| *k.next().unwrap());
+        self.particles.retain(&keep);
+        // the step's outputs, where this step made them (porosity only with porous zones)
+        for v in [&mut self.buffers.number_density, &mut self.porous.local.porosity] {
+            if v.len() == n {
+                retain_flagged(v, &keep);
             }
         }
-        self.particles.retain(&keep);
-        filter(&mut self.buffers.number_density, &keep);
-        filter(&mut self.buffers.on_surface, &keep);
-        filter(&mut self.porous.local.porosity, &keep);
+        if self.buffers.on_surface.len() == n {
+            retain_flagged(&mut self.buffers.on_surface, &keep);
+        }
         self.build_position.clear(); // indices changed: the neighbour list is stale
         self.counters.lost += (n - self.particles.len()) as u64;
     }
