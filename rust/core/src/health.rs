@@ -59,21 +59,9 @@ pub fn lost<const D: usize>(particles: &Particles<D>, domain: &Domain<D>) -> Opt
 }
 
 /// The first problem found: (particle, cause). A fluid particle outside the domain is one only
-/// with [`LostParticles::Error`] (otherwise [`lost`] finds it, to be removed).
+/// with [`LostParticles::Error`] (otherwise [`lost`] finds it, to be removed). With `parallel` the
+/// particles are checked on the current rayon pool: the same first problem.
 pub fn check<const D: usize>(
-    particles: &Particles<D>,
-    previous_position: &[SVector<f64, D>],
-    domain: &Domain<D>,
-    solids: &[Aabb<D>],
-    spacing: f64,
-    limits: &HealthLimits,
-) -> Option<(usize, Cause)> {
-    check_with(particles, previous_position, domain, solids, spacing, limits, false)
-}
-
-/// [`check`], over the particles in parallel (on the current rayon pool) when `parallel`: the
-/// same first problem.
-pub fn check_with<const D: usize>(
     particles: &Particles<D>,
     previous_position: &[SVector<f64, D>],
     domain: &Domain<D>,
@@ -151,11 +139,11 @@ mod tests {
         p.velocity[1] = Vector2::new(1.9, 0.0); // below the speed limit
         p.position[1][0] += 0.9 * L0; // below one spacing
         p.position[3] = Vector2::new(5.0, f64::NAN); // a wall particle is not checked
-        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS), None);
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS, false), None);
         // beyond the bounds of the periodic axis (not yet wrapped) is not out of the domain
         p.position[2][0] = 1.002;
         let before = p.position.clone();
-        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS), None);
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &LIMITS, false), None);
     }
 
     /// On two threads the check finds the same first problem as on one: among 100k particles,
@@ -173,12 +161,12 @@ mod tests {
         };
         let (_, domain, solids) = healthy();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
-        let on_two = |p: &Particles<2>| pool.install(|| check_with(p, &position, &domain, &solids, L0, &LIMITS, true));
+        let on_two = |p: &Particles<2>| pool.install(|| check(p, &position, &domain, &solids, L0, &LIMITS, true));
         assert_eq!(on_two(&p), None);
         p.pressure[71_000] = f64::NAN;
         p.velocity[61_234] = Vector2::new(3.0, 0.0);
         let expected = Some((61_234, Cause::TooFast { speed: 3.0, limit: 2.0 }));
-        assert_eq!(check(&p, &position, &domain, &solids, L0, &LIMITS), expected);
+        assert_eq!(check(&p, &position, &domain, &solids, L0, &LIMITS, false), expected);
         assert_eq!(on_two(&p), expected);
     }
 
@@ -202,7 +190,7 @@ mod tests {
             let start = p.position.clone();
             spoil(&mut p);
             let before = if moved { start } else { p.position.clone() };
-            let found = check(&p, &before, &domain, &solids, L0, &LIMITS);
+            let found = check(&p, &before, &domain, &solids, L0, &LIMITS, false);
             if let (Some((1, Cause::CourantExceeded { courant, limit })), Cause::CourantExceeded { courant: c, limit: l }) =
                 (&found, &expected)
             {
@@ -223,9 +211,9 @@ mod tests {
         let (before, domain, solids) = healthy();
         let moved = [before.position[0], p.position[1], before.position[2], before.position[3]];
         // from a start next to the solid, so that only the wall check can fail
-        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), None);
+        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS, false), None);
         p.position[1][1] = 0.1 - 0.3 * L0;
-        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS), Some((1, Cause::ThroughWall { solid: 0 })));
+        assert_eq!(check(&p, &moved, &domain, &solids, L0, &LIMITS, false), Some((1, Cause::ThroughWall { solid: 0 })));
     }
 
     /// With the default, a fluid particle outside the domain is no failure but is marked to be
@@ -238,7 +226,7 @@ mod tests {
         p.position[3] = Vector2::new(0.5, -2.0);
         let before = p.position.clone();
         let limits = HealthLimits { lost_particles: LostParticles::Remove, ..LIMITS };
-        assert_eq!(check(&p, &before, &domain, &solids, L0, &limits), None);
+        assert_eq!(check(&p, &before, &domain, &solids, L0, &limits, false), None);
         assert_eq!(lost(&p, &domain), Some(vec![true, false, true, true]));
         // across a periodic axis is not out of the domain
         p.position[1] = Vector2::new(1.002, 0.5);

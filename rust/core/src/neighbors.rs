@@ -45,6 +45,9 @@ pub struct NeighborList {
     sorted_position: Vec<f64>,
     /// The pairs within a shorter radius, found in the same search ([`NeighborList::build_with_inner`]).
     inner: InnerList,
+    /// The parallel search's chunks (each chunk's list ends and pairs), kept between searches so
+    /// that a search allocates nothing once their sizes have settled.
+    chunks: Vec<(Vec<[u32; 2]>, Found)>,
 }
 
 /// The pairs of a [`NeighborList`] within a shorter radius, in the same order, for the operators of
@@ -288,17 +291,16 @@ impl NeighborList {
         // slower at 8.6k particles, even at 23k and faster at 31k
         let chunk = 4096;
         if parallel && n >= PARALLEL_MIN {
-            let parts: Vec<(Vec<[u32; 2]>, Found)> = (0..n.div_ceil(chunk))
-                .into_par_iter()
-                .map(|c| {
-                    let (mut ends, mut found) = (Vec::with_capacity(chunk), Found::default());
-                    for i in c * chunk..((c + 1) * chunk).min(n) {
-                        search(i, &mut found);
-                        ends.push([found.all.len() as u32, found.inner.len() as u32]);
-                    }
-                    (ends, found)
-                })
-                .collect();
+            self.chunks.resize_with(n.div_ceil(chunk), Default::default);
+            self.chunks.par_iter_mut().enumerate().for_each(|(c, (ends, found))| {
+                ends.clear();
+                found.all.clear();
+                found.inner.clear();
+                for i in c * chunk..((c + 1) * chunk).min(n) {
+                    search(i, found);
+                    ends.push([found.all.len() as u32, found.inner.len() as u32]);
+                }
+            });
             self.offsets.clear();
             self.offsets.reserve(n + 1);
             self.offsets.push(0);
@@ -307,7 +309,7 @@ impl NeighborList {
             list.offsets.clear();
             list.offsets.push(0);
             list.indices.clear();
-            for (ends, found) in parts {
+            for (ends, found) in &self.chunks {
                 let (base, inner_base) = (self.indices.len() as u32, list.indices.len() as u32);
                 self.offsets.extend(ends.iter().map(|e| base + e[0]));
                 self.indices.extend_from_slice(&found.all);
@@ -443,7 +445,7 @@ impl NeighborList {
 }
 
 /// The neighbours found by a search: all, and those within the inner radius.
-#[derive(Debug, Default)]
+#[derive(Debug, Clone, Default)]
 struct Found {
     all: Vec<u32>,
     inner: Vec<u32>,

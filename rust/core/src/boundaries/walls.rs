@@ -16,11 +16,11 @@ pub fn penetrated_solid<const D: usize>(
     if solids.is_empty() {
         return None;
     }
-    let inner: Vec<Aabb<D>> = solids.iter().map(|s| s.shrunk(tolerance)).collect();
+    // each solid shrunk by the tolerance, on the fly: the check allocates nothing per step
     positions.iter().zip(kinds).enumerate().find_map(|(i, (x, k))| {
         if !k.moves() {
             return None;
         }
-        inner.iter().position(|s| s.contains(x)).map(|s| (i, s))
+        solids.iter().position(|s| s.shrunk(tolerance).contains(x)).map(|s| (i, s))
     })
 }

@@ -48,11 +48,11 @@ impl<const D: usize> Simulation<D> {
         self.check_health(parallel)
     }
 
-    /// The health check of the step's outcome ([`health::check_with`]), against the positions
+    /// The health check of the step's outcome ([`health::check`]), against the positions
     /// before the step.
     fn check_health(&self, parallel: bool) -> PhaseResult {
         let (p, limits) = (&self.particles, &self.params.health);
-        match health::check_with(p, &self.rollback.position, &self.domain, &self.solids, self.spacing, limits, parallel) {
+        match health::check(p, &self.rollback.position, &self.domain, &self.solids, self.spacing, limits, parallel) {
             Some(failure) => Err(failure),
             None => Ok(()),
         }
