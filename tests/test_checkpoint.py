@@ -293,3 +293,17 @@ def test_an_unstable_run_keeps_its_last_good_state_and_the_checkpoints_written_b
     with pytest.raises(mf.UnstableError) as again:
         saved.step(1)
     assert (again.value.step, again.value.particle, again.value.cause) == (e.step, e.particle, e.cause)
+
+
+def test_the_kept_pressure_factor_travels_with_the_checkpoint(tmp_path):
+    """The default scheme keeps its MIC(0) factor for several solves (``factor_reuse``): the
+    checkpoint holds it (the resumed runs above match bit for bit only because it does), and a
+    formulation that factors every step keeps none."""
+    sim = mf.cases.dam_break(spacing=0.02).step(5)
+    state = sim._engine.state()
+    assert sim.parameters["factor_reuse"] > 1 and "factor_rows" in state
+    assert len(state["factor_rows"]) == len(state["factor_inv_diag"]) > 0
+    members = np.load(sim.save_checkpoint(str(tmp_path / "kept.ckpt")))
+    assert "factor_lower_val" in members.files and members["factor_lower_val"].dtype == np.float32
+    basic = mf.cases.dam_break(spacing=0.02, formulation="mps_basic").step(5)
+    assert basic.parameters["factor_reuse"] == 1 and "factor_rows" not in basic._engine.state()

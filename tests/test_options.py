@@ -30,7 +30,8 @@ CASES = {
     "paper_coll": {"formulation": "paper", "collision": True, "restitution": 0.5},
 }
 # sim.parameters as the build before the schema (commit 2932662) returned them, key order included
-# (since: the standard scheme's cg_tolerance 1e-6, its presets' 1e-8)
+# (since: the standard scheme's cg_tolerance 1e-6, its presets' 1e-8; factor_reuse 4 in the
+# standard scheme, 1 in MPS-Basic's and the paper's)
 EXPECTED = {
     (2, "standard"): {
         "dt": 0.001,
@@ -59,6 +60,7 @@ EXPECTED = {
         # the standard scheme's CG tolerance became 1e-6 (issue 17, STANDARD_CG_TOLERANCE)
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -98,6 +100,7 @@ EXPECTED = {
         "mic_omega": 0.97,
         "cg_tolerance": 1e-08,
         "cg_max_iterations": 2000,
+        "factor_reuse": 1,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -133,6 +136,7 @@ EXPECTED = {
         "preconditioner": "ic0",
         "cg_tolerance": 1e-08,
         "cg_max_iterations": 2000,
+        "factor_reuse": 1,
         "cg_kernel": "fused",
         "resistance": "explicit",
         "porosity_smoothing": False,
@@ -173,6 +177,7 @@ EXPECTED = {
         "preconditioner": "ic0",
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -213,6 +218,7 @@ EXPECTED = {
         "mic_omega": 0.97,
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -253,6 +259,7 @@ EXPECTED = {
         "mic_omega": 0.97,
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -289,6 +296,7 @@ EXPECTED = {
         "mic_omega": 0.9,
         "cg_tolerance": 1e-08,
         "cg_max_iterations": 2000,
+        "factor_reuse": 1,
         "cg_kernel": "fused",
         "resistance": "explicit",
         "porosity_smoothing": False,
@@ -330,6 +338,7 @@ EXPECTED = {
         "mic_omega": 0.97,
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -366,6 +375,7 @@ EXPECTED = {
         "mic_omega": 0.97,
         "cg_tolerance": 1e-06,
         "cg_max_iterations": 2000,
+        "factor_reuse": 4,
         "cg_kernel": "fused",
         "resistance": "semi_implicit",
         "porosity_smoothing": True,
@@ -404,6 +414,7 @@ EXPECTED = {
         "preconditioner": "ic0",
         "cg_tolerance": 1e-08,
         "cg_max_iterations": 2000,
+        "factor_reuse": 1,
         "cg_kernel": "fused",
         "resistance": "explicit",
         "porosity_smoothing": False,
@@ -443,7 +454,7 @@ def test_parameters_are_what_they_were_before_the_schema(dim, case):
 
 def test_the_schema_lists_every_option_the_simulation_accepts():
     names = [o["name"] for o in SCHEMA]
-    assert len(names) == len(set(names)) == 40
+    assert len(names) == len(set(names)) == 41
     with pytest.raises(mf.InvalidParameterError) as err:
         mf.Simulation(scene(2), dt=1e-3, no_such_option=1)
     assert err.value.allowed == "one of " + ", ".join(names)

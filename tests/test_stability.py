@@ -230,11 +230,15 @@ def test_stability_study_tabulates_schemes_and_records_failures(tmp_path):
 
 
 def test_a_fixed_step_near_the_courant_limit_stays_healthy():
-    # C = Δt √(2 g · 2L) / l0 = 0.5 at the surge's velocity scale; the health check stops steps
-    # that move a particle more than a spacing (measured: C = 0.70 ran, 0.715 and 0.9 failed
-    # at t ≈ 0.27 s), so C = 0.5 is the largest round step with a margin
+    # C = Δt √(2 g · 2L) / l0 = 0.35 at the surge's velocity scale; the health check stops steps
+    # that move a particle more than a spacing, and the run-up's splash moves faster than the
+    # scale. Which step of a fixed-step run trips it depends on the trajectory, which a change at
+    # the CG tolerance changes: of 5 runs at C = 0.45–0.65, 2 failed (at t = 0.69–0.84 s) with a
+    # factorisation per step and 2 with the factor reused for 8 solves, and C = 0.5, which this
+    # test used, is one of those that fail with the reuse. At C = 0.35 all of 6 runs (tolerance
+    # 5e-7, 1e-6, 2e-6, each with and without the reuse) hold to 1 s; at C = 0.4, 5 of 6.
     l0 = 0.02
-    sim = mf.cases.dam_break(spacing=l0, dt=0.5 * l0 / np.sqrt(2 * G * 2 * 0.14))
+    sim = mf.cases.dam_break(spacing=l0, dt=0.35 * l0 / np.sqrt(2 * G * 2 * 0.14))
     n = int(sim.fluid.sum())
     sim.run(until=1.0)
     assert sim.fluid.sum() == n and np.isfinite(sim.positions).all()

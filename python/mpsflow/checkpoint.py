@@ -8,7 +8,8 @@ A checkpoint is an ``.npz`` file (numpy's zip of arrays, read with ``allow_pickl
   ``info``, and the engine's scalar state (time, steps, counters);
 - one member per array of the engine's state (positions, velocities, pressure, kinds, media,
   the positions the neighbour list was built at, the last step's number density, free-surface
-  flags and porosity);
+  flags and porosity), and the pressure solver's kept factor where one is (``factor_*``, with
+  ``factor_reuse`` > 1), so that a resumed run solves with the same factor;
 - ``sha256``: the SHA-256 of all of the above (member names, dtypes, shapes and bytes, in order).
 
 It is written to a temporary file in the target's folder and renamed over the target
@@ -47,6 +48,19 @@ ARRAYS = (
     "on_surface",
     "porosity",
     "solve_counts",
+)
+#: The pressure solver's kept factor (``factor_reuse`` > 1), in the state only while one is kept.
+FACTOR_ARRAYS = (
+    "factor_inv_diag",
+    "factor_lower_ptr",
+    "factor_lower_idx",
+    "factor_lower_val",
+    "factor_upper_ptr",
+    "factor_upper_idx",
+    "factor_upper_val",
+    "factor_rows",
+    "factor_counts",
+    "factor_omega",
 )
 
 
@@ -182,6 +196,7 @@ def save(sim: Any, path: str) -> str:
     scene, dt, options = sim._init_args
     state = dict(sim._engine.state())
     arrays = {name: np.ascontiguousarray(state.pop(name)) for name in ARRAYS}
+    arrays.update({name: np.ascontiguousarray(state.pop(name)) for name in FACTOR_ARRAYS if name in state})
     try:
         meta = {
             "format": FORMAT,
@@ -212,6 +227,7 @@ def load(cls: Any, path: str) -> Any:
         info, scalars = decode(meta["info"]), decode(meta["state"])
         parameters = meta["parameters"]
         state = {name: members[name] for name in ARRAYS}
+        state.update({name: members[name] for name in FACTOR_ARRAYS if name in members})
     except CheckpointError:
         raise
     except Exception as e:

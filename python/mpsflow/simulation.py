@@ -106,7 +106,11 @@ class Simulation:
         size (~20 per step from 7k to 110k unknowns; ``python -m mpsflow.bench solver``);
         "ic0" is the paper's ICCG. ``mic_omega``, ``cg_tolerance``,
         ``cg_max_iterations``, ``cg_kernel`` ("fused" (default): the engine's own CG loop with
-        fused products; "faer": faer's conjugate_gradient — the same method, kept to compare)
+        fused products; "faer": faer's conjugate_gradient — the same method, kept to compare),
+        ``factor_reuse`` (default 4 in "standard", 1 in "mps_basic" and "paper"): pressure solves
+        one IC(0)/MIC(0) factorisation serves, refactored sooner when the CG iterations grow by a
+        quarter and whenever particles are added or removed; the same pressure to the CG
+        tolerance, the step ~10 % cheaper (checkpoints keep the factor: a resumed run matches)
         ``speed_limit`` [m/s] (0: 10× the scene's velocity scale), ``max_courant``
         ``lost_particles`` ("remove" (default) | "error"): a water particle that leaves the domain
         (over the top of an open tank, along any axis that is not periodic) is removed after its

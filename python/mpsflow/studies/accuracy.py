@@ -70,7 +70,7 @@ METRICS = {
 
 ENGINE_DEFAULTS: dict[str, Any] = {
     name: next(o["default"] for o in option_schema(2) if o["name"] == name)
-    for name in ("cg_tolerance", "preconditioner", "laplacian_radius", "source_term")
+    for name in ("cg_tolerance", "factor_reuse", "preconditioner", "laplacian_radius", "source_term")
 }
 """The Simulation defaults (formulation "standard", from the engine's option schema) of the knobs the study turns."""
 
@@ -94,6 +94,7 @@ KNOB_LABELS = {
     "dt": "time step Δt [s]",
     "courant": "Courant limit C (Δt = C l0/U)",
     "cg_tolerance": "CG tolerance",
+    "factor_reuse": "solves per MIC(0) factorisation",
     "preconditioner": "preconditioner",
     "laplacian_radius": "Laplacian radius [l0]",
     "source_term": "PPE source",
@@ -125,6 +126,10 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     add("poiseuille", "dt", (1e-3, 5e-4, 2.5e-4) if quick else (1e-3, 5e-4, 2.5e-4, 1.25e-4))
     # the CG tolerance in every case: what the iterations buy (issue 17's first lever)
     tolerances = (1e-4, 1e-6, 1e-8) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10)
+    # and the factor's reuse across steps in every case (1: a factorisation per step)
+    reuses = (1, 8) if quick else (1, 2, 4, 8, 16)
+    for case in ("poiseuille", "porous_channel", "hydrostatic_tank", "dam_break", "seepage"):
+        add(case, "factor_reuse", reuses)
     add("poiseuille", "cg_tolerance", tolerances)
     # porous channel: the start-up is uniform flow, so the error is the time integration's
     add("porous_channel", "dt", (1e-3, 5e-4, 2e-4, 1e-4) if quick else (2e-3, 1e-3, 5e-4, 2e-4, 1e-4, 5e-5))
@@ -161,7 +166,7 @@ def _key(case: str, settings: dict[str, Any]) -> str:
 
 
 def _options(settings: dict[str, Any]) -> dict[str, Any]:
-    keys = ("cg_tolerance", "preconditioner", "laplacian_radius", "source_term")
+    keys = ("cg_tolerance", "factor_reuse", "preconditioner", "laplacian_radius", "source_term")
     return {k: settings[k] for k in keys if k in settings}
 
 
@@ -345,6 +350,7 @@ _LABELS = {
     "dt": "Δt = {:g} s",
     "courant": "C = {:g}",
     "cg_tolerance": "tol = {:g}",
+    "factor_reuse": "reuse = {:g}",
     "laplacian_radius": "r_e = {:g} l0",
     "dim": "{}-D",
 }

@@ -780,6 +780,16 @@ impl<const D: usize> Parameters<D> {
             ),
             Interval::closed(1.0, MAX_CG_ITERATIONS as f64),
         ),
+        ranged(
+            count_option!(
+                "factor_reuse",
+                "solver",
+                "from 1 to 1000",
+                "Pressure solves one IC(0)/MIC(0) factorisation serves (1: factor every step).",
+                solver.factor_reuse
+            ),
+            Interval::closed(1.0, 1000.0),
+        ),
         OptionSpec {
             name: "cg_kernel",
             group: "solver",

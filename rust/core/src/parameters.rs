@@ -208,6 +208,18 @@ impl Default for Parallel {
 /// study does not run. The paper's and MPS-Basic's formulations keep 1e-8.
 pub const STANDARD_CG_TOLERANCE: f64 = 1e-6;
 
+/// The default scheme's factor reuse: one MIC(0) factorisation serves up to 4 pressure solves
+/// (refactored sooner when the iterations grow by a quarter, and whenever particles are added or
+/// removed; [`crate::pressure::solver::solve_reusing`]). On MPS-Basic's dam break (l0 = 6.25 mm,
+/// 0.3 s) the factorisation was 16 % of the step; reusing it for 4 solves takes the CG iterations
+/// from 17.5 to 19.8 per step and the solve from 2.63 to 2.16–2.22 ms (the step ×0.91), 8 solves
+/// only a little further (2.11–2.15 ms), with the surge front unchanged to the millimetre. 4, not
+/// 8: the quiet periodic tank of the constraint pressure (`tests/test_stability.py`) is chaotic,
+/// and over 5 runs each (CG tolerances 5e-7 … 1e-5) its RMS speed from 0.5 to 2 s fell to
+/// 0.34–0.85 of its start with a factorisation per step, 0.38–0.48 with 2–4 solves per factor,
+/// 0.48–1.24 with 8. MPS-Basic's and the paper's formulations factor every step.
+pub const STANDARD_FACTOR_REUSE: usize = 4;
+
 impl<const D: usize> Parameters<D> {
     /// The default: [`Parameters::mps_basic`] plus particle shifting (A = 2, Lind et al. 2012),
     /// which takes a third off the spurious speeds of a tank at rest and the 2.5 % bias off its
@@ -215,14 +227,15 @@ impl<const D: usize> Parameters<D> {
     /// divergence form ([`PorousPressure::HarmonicMean`]), which keeps a surge's pressure at a
     /// porosity jump into fine sand under 2 ρgH (eq. 12's local source: 2.16 ρgH).
     /// In 3-D its fluid–wall collision distance is 0.8 l0 ([`Collision::closing_walls`]).
-    /// Its CG stops at [`STANDARD_CG_TOLERANCE`]. Each other group is its `Default`.
+    /// Its CG stops at [`STANDARD_CG_TOLERANCE`] and reuses its factor ([`STANDARD_FACTOR_REUSE`]).
+    /// Each other group is its `Default`.
     pub fn standard(dt: f64) -> Self {
         Parameters {
             time: TimeStep { dt, ..TimeStep::default() },
             fluid: Fluid::default(),
             radii: Radii::default(),
             pressure: PressureParameters::default(),
-            solver: SolverOptions { rel_tolerance: STANDARD_CG_TOLERANCE, ..SolverOptions::default() },
+            solver: SolverOptions { rel_tolerance: STANDARD_CG_TOLERANCE, factor_reuse: STANDARD_FACTOR_REUSE, ..SolverOptions::default() },
             porous: PorousParameters::default(),
             stabilisation: Stabilisation { collision: Some(Collision::closing_walls(D)), ..Stabilisation::default() },
             health: HealthLimits::default(),
@@ -237,7 +250,7 @@ impl<const D: usize> Parameters<D> {
     pub fn mps_basic(dt: f64) -> Self {
         let standard = Self::standard(dt);
         Parameters {
-            solver: SolverOptions { rel_tolerance: SolverOptions::default().rel_tolerance, ..standard.solver },
+            solver: SolverOptions { rel_tolerance: SolverOptions::default().rel_tolerance, factor_reuse: 1, ..standard.solver },
             porous: PorousParameters { porous_pressure: PorousPressure::LocalSource, ..standard.porous },
             stabilisation: Stabilisation { collision: Some(Collision::default()), shifting: 0.0, dynamic_stabilisation: 0.0 },
             ..standard

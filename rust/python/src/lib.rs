@@ -2,6 +2,8 @@
 
 use mpsflow_core::kernel::Packing;
 use mpsflow_core::options::{FORMULATIONS, OptionKind, OptionValue};
+use mpsflow_core::pressure::ic0::FactorArrays;
+use mpsflow_core::pressure::solver::KeptFactorState;
 use mpsflow_core::pressure::solver::SolveStats;
 use mpsflow_core::scene::SceneDescription;
 use mpsflow_core::simulation::State;
@@ -427,6 +429,19 @@ fn state_dict<'py, const D: usize>(py: Python<'py>, st: &State<D>) -> PyResult<B
     d.set_item("solve_residual", solve.relative_residual)?;
     d.set_item("cg_iterations", st.cg_iterations)?;
     d.set_item("extra_neighbor_searches", st.extra_neighbor_searches)?;
+    if let Some(k) = &st.factor {
+        let f = &k.factor;
+        d.set_item("factor_inv_diag", f.inv_diag.clone().into_pyarray(py))?;
+        d.set_item("factor_lower_ptr", f.lower_ptr.clone().into_pyarray(py))?;
+        d.set_item("factor_lower_idx", f.lower_idx.clone().into_pyarray(py))?;
+        d.set_item("factor_lower_val", f.lower_val.clone().into_pyarray(py))?;
+        d.set_item("factor_upper_ptr", f.upper_ptr.clone().into_pyarray(py))?;
+        d.set_item("factor_upper_idx", f.upper_idx.clone().into_pyarray(py))?;
+        d.set_item("factor_upper_val", f.upper_val.clone().into_pyarray(py))?;
+        d.set_item("factor_rows", k.particle_of.clone().into_pyarray(py))?;
+        d.set_item("factor_counts", vec![f.nnz, k.solves, k.first_iterations, k.couplings].into_pyarray(py))?;
+        d.set_item("factor_omega", vec![k.omega].into_pyarray(py))?;
+    }
     Ok(d)
 }
 
@@ -479,7 +494,42 @@ fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> 
         },
         cg_iterations: item(d, "cg_iterations", "an integer ≥ 0")?,
         extra_neighbor_searches: item(d, "extra_neighbor_searches", "an integer ≥ 0")?,
+        factor: kept_factor(d)?,
     })
+}
+
+/// The kept factor of a state dict (`factor_*` entries; none in states without one).
+fn kept_factor(d: &Bound<'_, PyDict>) -> PyResult<Option<KeptFactorState>> {
+    if !d.contains("factor_rows")? {
+        return Ok(None);
+    }
+    fn array<'py, T: numpy::Element + Clone>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Vec<T>> {
+        let v = d.get_item(key)?.ok_or_else(|| invalid("state", format!("no '{key}'"), &format!("a state dict with '{key}' ({what})")))?;
+        let a: PyReadonlyArray1<'_, T> = v.extract().map_err(|_| invalid(&format!("state {key}"), format!("a {}", v.get_type()), what))?;
+        Ok(a.as_array().to_vec())
+    }
+    let counts: Vec<u64> = array(d, "factor_counts", "a uint64 array of 4")?;
+    let omega: Vec<f64> = array(d, "factor_omega", "a float64 array of 1")?;
+    if counts.len() != 4 || omega.len() != 1 {
+        return Err(invalid("state factor_counts", format!("{} values", counts.len()), "nnz, solves, first iterations, couplings"));
+    }
+    Ok(Some(KeptFactorState {
+        factor: FactorArrays {
+            inv_diag: array(d, "factor_inv_diag", "a float64 array")?,
+            lower_ptr: array(d, "factor_lower_ptr", "a uint64 array")?,
+            lower_idx: array(d, "factor_lower_idx", "a uint32 array")?,
+            lower_val: array(d, "factor_lower_val", "a float32 array")?,
+            upper_ptr: array(d, "factor_upper_ptr", "a uint64 array")?,
+            upper_idx: array(d, "factor_upper_idx", "a uint32 array")?,
+            upper_val: array(d, "factor_upper_val", "a float32 array")?,
+            nnz: counts[0],
+        },
+        particle_of: array(d, "factor_rows", "a uint32 array")?,
+        solves: counts[1],
+        first_iterations: counts[2],
+        omega: omega[0],
+        couplings: counts[3],
+    }))
 }
 
 /// The particles of a scene description: a dict of `positions` (N, dim), `kinds` (N,),

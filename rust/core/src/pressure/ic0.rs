@@ -79,6 +79,68 @@ struct Scratch {
     next: Vec<usize>,
 }
 
+/// An f32 factor as plain arrays, to be kept in a checkpoint ([`IncompleteCholesky::to_arrays`],
+/// [`IncompleteCholesky::from_arrays`]): `1/l_ii²`, and the rows of `U` and of `Uᵀ` as stored.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct FactorArrays {
+    pub inv_diag: Vec<f64>,
+    pub lower_ptr: Vec<u64>,
+    pub lower_idx: Vec<u32>,
+    pub lower_val: Vec<f32>,
+    pub upper_ptr: Vec<u64>,
+    pub upper_idx: Vec<u32>,
+    pub upper_val: Vec<f32>,
+    pub nnz: u64,
+}
+
+impl IncompleteCholesky<f32> {
+    /// The factor as plain arrays.
+    pub fn to_arrays(&self) -> FactorArrays {
+        let ptr = |r: &Rows<f32>| r.ptr.iter().map(|&p| p as u64).collect();
+        FactorArrays {
+            inv_diag: self.inv_diag.clone(),
+            lower_ptr: ptr(&self.lower),
+            lower_idx: self.lower.idx.clone(),
+            lower_val: self.lower.val.clone(),
+            upper_ptr: ptr(&self.upper),
+            upper_idx: self.upper.idx.clone(),
+            upper_val: self.upper.val.clone(),
+            nnz: self.nnz as u64,
+        }
+    }
+
+    /// The factor of [`IncompleteCholesky::to_arrays`], bit for bit; an error saying what does not
+    /// fit where the arrays are not a factor's (offsets not ascending or out of range, a column
+    /// out of range or not below its row in `U`, not above it in `Uᵀ`).
+    pub fn from_arrays(a: FactorArrays) -> std::result::Result<Self, String> {
+        let n = a.inv_diag.len();
+        let rows = |name: &str, ptr: Vec<u64>, idx: Vec<u32>, val: Vec<f32>, skip: usize| -> std::result::Result<Rows<f32>, String> {
+            if ptr.len() != n + 1 || idx.len() != val.len() || ptr[0] != 0 || ptr[n] as usize != idx.len() {
+                return Err(format!("{name}: {} offsets for {n} rows and {} entries", ptr.len(), idx.len()));
+            }
+            let ptr: Vec<usize> = ptr.iter().map(|&p| p as usize).collect();
+            for i in 0..n {
+                if ptr[i] > ptr[i + 1] || ptr[i] + skip > ptr[i + 1] {
+                    return Err(format!("{name}: row {i}'s offsets {}..{}", ptr[i], ptr[i + 1]));
+                }
+                let upper = skip == 1;
+                if let Some(&j) =
+                    idx[ptr[i] + skip..ptr[i + 1]].iter().find(|&&j| (j as usize >= n) || (upper != (j as usize > i)) || j as usize == i)
+                {
+                    return Err(format!("{name}: row {i} has column {j}"));
+                }
+            }
+            Ok(Rows { ptr, skip, idx, val })
+        };
+        let lower = rows("lower", a.lower_ptr, a.lower_idx, a.lower_val, 0)?;
+        let upper = rows("upper", a.upper_ptr, a.upper_idx, a.upper_val, 1)?;
+        if a.inv_diag.iter().any(|d| !(d.is_finite() && *d > 0.0)) {
+            return Err("a pivot that is not positive".into());
+        }
+        Ok(IncompleteCholesky { n, inv_diag: a.inv_diag, lower, upper, nnz: a.nnz as usize, scratch: Scratch::default() })
+    }
+}
+
 impl<T: FactorValue> IncompleteCholesky<T> {
     /// Factors `a`. A pivot that is not positive (impossible for an M-matrix, possible for other
     /// input) is replaced by the original diagonal, which keeps the preconditioner positive

@@ -2,7 +2,7 @@
 
 use super::block_ic0::{BLOCK_ROWS, BlockIncompleteCholesky};
 use super::deflation::Deflation;
-use super::ic0::{IncompleteCholesky, column, column_mut};
+use super::ic0::{FactorArrays, IncompleteCholesky, column, column_mut};
 use super::matrix::SymmetricCsr;
 pub use crate::error::SolverError;
 use faer::dyn_stack::{MemBuffer, MemStack, StackReq};
@@ -77,6 +77,10 @@ pub struct SolverOptions {
     pub block_factor_above: Option<usize>,
     /// Most rows per block of the block factor.
     pub block_rows: usize,
+    /// Solves that one IC(0)/MIC(0) factorisation serves ([`solve_reusing`]): 1 factors every
+    /// system (the paper's ICCG); k > 1 keeps a factor for up to k solves of systems whose rows
+    /// are known ([`RowIdentity`]), refactoring sooner when its iterations grow by a quarter.
+    pub factor_reuse: usize,
 }
 
 impl SolverOptions {
@@ -109,6 +113,7 @@ impl Default for SolverOptions {
             // 2-core machine a second thread was not measured to win that back (no spare core)
             block_factor_above: None,
             block_rows: BLOCK_ROWS,
+            factor_reuse: 1,
         }
     }
 }
@@ -212,6 +217,166 @@ pub struct Workspace {
     blocks: BlockIncompleteCholesky,
     vectors: [Vec<f64>; 4],
     deflation: Deflation,
+    /// Whom the factor's rows belong to, for its reuse ([`SolverOptions::factor_reuse`]).
+    kept: KeptFactor,
+}
+
+/// Who the rows of a system are, so that a factor of an earlier system can serve it
+/// ([`SolverOptions::factor_reuse`]): the particle of each row, and the epoch of the particle
+/// numbering (the caller changes it whenever particles are added, removed or renumbered).
+#[derive(Debug, Clone, Copy)]
+pub struct RowIdentity<'a> {
+    pub particle_of: &'a [u32],
+    pub epoch: u64,
+}
+
+/// The bookkeeping of a factor kept across solves.
+#[derive(Debug, Clone, Default)]
+struct KeptFactor {
+    /// Whether the factor may serve another solve.
+    valid: bool,
+    epoch: u64,
+    /// The relaxation and coupling budget it was made with.
+    made_with: (f64, usize),
+    /// Solves it has served, and the iterations of the first (its own system's).
+    solves: usize,
+    first_iterations: usize,
+    /// The factor's row of each particle ([`NO_FACTOR_ROW`] where none), and the particles of its rows.
+    row_of_particle: Vec<u32>,
+    particle_of: Vec<u32>,
+    /// Per row of the system being solved: its row in the factor, and `1/a_ii` for the rows it lacks.
+    map: Vec<u32>,
+    inverse_diagonal: Vec<f64>,
+    /// The residual and the preconditioned residual in the factor's rows.
+    r: Vec<f64>,
+    z: Vec<f64>,
+}
+
+/// A factor kept across solves ([`SolverOptions::factor_reuse`]) as plain data, so that a
+/// checkpoint holds it and a resumed run solves with the same factor (bit for bit).
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeptFactorState {
+    pub factor: FactorArrays,
+    /// The particle of each of its rows.
+    pub particle_of: Vec<u32>,
+    /// Solves it has served, and the CG iterations of the first.
+    pub solves: u64,
+    pub first_iterations: u64,
+    /// The MIC(0) relaxation and the coupling budget it was made with.
+    pub omega: f64,
+    pub couplings: u64,
+}
+
+impl Workspace {
+    /// The factor kept for the next solve, if one is ([`SolverOptions::factor_reuse`] > 1).
+    pub fn kept_factor(&self) -> Option<KeptFactorState> {
+        let k = &self.kept;
+        let f = self.factor.as_ref().filter(|_| k.valid)?;
+        Some(KeptFactorState {
+            factor: f.to_arrays(),
+            particle_of: k.particle_of.clone(),
+            solves: k.solves as u64,
+            first_iterations: k.first_iterations as u64,
+            omega: k.made_with.0,
+            couplings: k.made_with.1 as u64,
+        })
+    }
+
+    /// Puts back a factor of [`Workspace::kept_factor`] (None: none is kept), for systems of the
+    /// particle numbering `epoch`; an error saying what does not fit when it is not a factor of
+    /// its rows.
+    pub fn restore_kept_factor(&mut self, state: Option<KeptFactorState>, epoch: u64) -> Result<(), String> {
+        let Some(state) = state else {
+            self.kept.valid = false;
+            return Ok(());
+        };
+        let factor = IncompleteCholesky::<f32>::from_arrays(state.factor)?;
+        if factor.nrows() != state.particle_of.len() {
+            return Err(format!("{} rows for {} particles", factor.nrows(), state.particle_of.len()));
+        }
+        self.factor = Some(factor);
+        let rows = RowIdentity { particle_of: &state.particle_of, epoch };
+        self.kept.record(&rows, (state.omega, state.couplings as usize), state.first_iterations as usize);
+        self.kept.solves = state.solves as usize;
+        Ok(())
+    }
+}
+
+/// A particle without a row in the kept factor.
+const NO_FACTOR_ROW: u32 = u32::MAX;
+
+impl KeptFactor {
+    /// Records the rows of a fresh factor.
+    fn record(&mut self, rows: &RowIdentity<'_>, made_with: (f64, usize), iterations: usize) {
+        for &p in &self.particle_of {
+            if let Some(r) = self.row_of_particle.get_mut(p as usize) {
+                *r = NO_FACTOR_ROW;
+            }
+        }
+        let top = rows.particle_of.iter().map(|&p| p as usize + 1).max().unwrap_or(0);
+        if self.row_of_particle.len() < top {
+            self.row_of_particle.resize(top, NO_FACTOR_ROW);
+        }
+        for (r, &p) in rows.particle_of.iter().enumerate() {
+            self.row_of_particle[p as usize] = r as u32;
+        }
+        self.particle_of.clear();
+        self.particle_of.extend_from_slice(rows.particle_of);
+        (self.valid, self.epoch, self.made_with, self.solves, self.first_iterations) = (true, rows.epoch, made_with, 1, iterations);
+    }
+
+    /// Whether the kept factor may serve a system of `rows` (then maps its rows to the factor's).
+    fn serves(&mut self, a: &SymmetricCsr, rows: &RowIdentity<'_>, made_with: (f64, usize), reuse: usize) -> bool {
+        if !(self.valid && self.epoch == rows.epoch && self.made_with == made_with && self.solves < reuse) {
+            return false;
+        }
+        self.map.clear();
+        self.map.extend(rows.particle_of.iter().map(|&p| self.row_of_particle.get(p as usize).copied().unwrap_or(NO_FACTOR_ROW)));
+        self.inverse_diagonal.clear();
+        self.inverse_diagonal.extend((0..a.nrows()).map(|i| 1.0 / a.row(i).1[a.diagonal_position(i)]));
+        self.r.clear();
+        self.r.resize(self.particle_of.len(), 0.0);
+        self.z.clear();
+        self.z.resize(self.particle_of.len(), 0.0);
+        true
+    }
+
+    /// After a solve with the kept factor: counts it, and retires the factor when its iterations
+    /// grew by more than a quarter (and two) over its own system's.
+    fn served(&mut self, iterations: usize) {
+        self.solves += 1;
+        if 4 * iterations > 5 * self.first_iterations + 8 {
+            self.valid = false;
+        }
+    }
+}
+
+/// A factor of an earlier system as the preconditioner of this one: `z = S M⁻¹ Sᵀ r` on the rows
+/// the factor has (`S` picks them), `z_i = r_i / a_ii` on the others. Symmetric and positive
+/// definite (a principal block of the SPD `M⁻¹`, and a positive diagonal), so CG converges with it.
+struct StaleFactor<'w> {
+    factor: &'w IncompleteCholesky<f32>,
+    kept: &'w mut KeptFactor,
+}
+
+impl FusedPrecond for StaleFactor<'_> {
+    fn apply_dot(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
+        let k = &mut *self.kept;
+        k.r.fill(0.0);
+        for (&row, &ri) in k.map.iter().zip(r) {
+            if row != NO_FACTOR_ROW {
+                k.r[row as usize] = ri;
+            }
+        }
+        self.factor.solve_dot(&k.r, &mut k.z);
+        let mut dot = 0.0;
+        for (i, (zi, &ri)) in z.iter_mut().zip(r).enumerate() {
+            let row = k.map[i];
+            *zi = if row == NO_FACTOR_ROW { ri * k.inverse_diagonal[i] } else { k.z[row as usize] };
+            dot += ri * *zi;
+        }
+        dot
+    }
 }
 
 /// How a CG iteration stopped without converging (turned into a [`SolverError`] by
@@ -382,6 +547,26 @@ pub fn solve_with(
     options: &SolverOptions,
     parallel: bool,
 ) -> Result<SolveStats, SolverError> {
+    solve_reusing(workspace, a, b, x, options, parallel, None)
+}
+
+/// [`solve_with`] for a system whose rows are known (`rows`): with
+/// [`SolverOptions::factor_reuse`] > 1 the IC(0)/MIC(0) factor of an earlier system of the same
+/// particle numbering serves it ([`StaleFactor`]) instead of a new factorisation, for up to that
+/// many solves, and until its iterations grow by a quarter (the factor is made again when the kept
+/// one fails to converge). The answer is the same to the tolerance, not to the bit. Without
+/// `rows`, or with `factor_reuse` 1, every system is factored (and nothing is kept): the results
+/// of [`solve_with`]. The two-level solver's fine-level factor is kept as MIC(0)'s is (its coarse
+/// space is rebuilt for each system); the block-ordered factor is always made afresh.
+pub fn solve_reusing(
+    workspace: &mut Workspace,
+    a: &SymmetricCsr,
+    b: &[f64],
+    x: &mut [f64],
+    options: &SolverOptions,
+    parallel: bool,
+    rows: Option<RowIdentity<'_>>,
+) -> Result<SolveStats, SolverError> {
     let n = b.len();
     assert_eq!(a.nrows(), n, "matrix and right-hand side differ in size");
     assert_eq!(x.len(), n, "matrix and solution differ in size");
@@ -445,14 +630,39 @@ pub fn solve_with(
                 workspace.blocks.refactor(a, options.block_rows, omega, couplings, parallel);
                 fused_cg(a, b, x, &mut workspace.blocks, options, parallel, &mut workspace.vectors, deflation, true)
             } else {
-                let factor = match &mut workspace.factor {
-                    Some(f) => {
-                        f.refactor(a, omega, couplings);
-                        f
+                let reuse = rows.filter(|_| options.factor_reuse > 1);
+                let Workspace { factor, vectors, kept, deflation: coarse, .. } = workspace;
+                let mut deflation = two_level.then_some(coarse);
+                let mut stale = None;
+                if let (Some(rows), Some(f)) = (&reuse, factor.as_ref()) {
+                    if kept.serves(a, rows, (omega, couplings), options.factor_reuse) {
+                        let precond = &mut StaleFactor { factor: f, kept };
+                        let outcome = fused_cg(a, b, x, precond, options, parallel, vectors, deflation.as_deref_mut(), false);
+                        match outcome {
+                            Ok(iterations) => kept.served(iterations),
+                            Err(_) => kept.valid = false, // factored afresh below, from where it stopped
+                        }
+                        stale = outcome.ok().map(Ok);
                     }
-                    none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
-                };
-                fused_cg(a, b, x, factor, options, parallel, &mut workspace.vectors, deflation, false)
+                }
+                match stale {
+                    Some(done) => done,
+                    None => {
+                        let factor = match factor {
+                            Some(f) => {
+                                f.refactor(a, omega, couplings);
+                                f
+                            }
+                            none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
+                        };
+                        let outcome = fused_cg(a, b, x, factor, options, parallel, vectors, deflation, false);
+                        match (&reuse, &outcome) {
+                            (Some(rows), Ok(iterations)) => kept.record(rows, (omega, couplings), *iterations),
+                            _ => kept.valid = false,
+                        }
+                        outcome
+                    }
+                }
             }
         }
     };
@@ -545,6 +755,109 @@ mod tests {
     fn real_ppe_3d() -> (SymmetricCsr, Vec<f64>) {
         let eq = first_step(&dam_break_3d(0.02, 4, 0.1), 0.45e-9);
         (eq.matrix, eq.rhs)
+    }
+
+    /// The first-step PPE of the 2-D dam break, and of the same particles moved by up to
+    /// `jitter` l0 (a later step: other weights, maybe other free-surface rows).
+    fn moved_ppe(jitter: f64) -> crate::pressure::PressureEquation {
+        let mut scene = dam_break_2d(0.005, 4);
+        let l0 = scene.spacing;
+        let p = &mut scene.particles;
+        for i in 0..p.len() {
+            if p.kind[i].moves() {
+                let s = (i as f64 * 0.618).fract() - 0.5;
+                p.position[i] += nalgebra::Vector2::new(jitter * l0 * s, jitter * l0 * (i as f64 * 0.382).fract() - 0.5 * jitter * l0);
+            }
+        }
+        first_step(&scene, 0.45e-9)
+    }
+
+    /// With `factor_reuse` a factor serves the later systems of the same particles (moved, with
+    /// other weights and other rows): each solve meets the tolerance, only the first factors, and
+    /// the pressures agree with a fresh factorisation's to the tolerance. A new particle
+    /// numbering (epoch) factors again; `factor_reuse` 1 keeps nothing and gives `solve_with`'s
+    /// answer bit for bit.
+    #[test]
+    fn a_kept_factor_serves_later_systems_of_the_same_particles() {
+        let systems: Vec<_> = [0.0, 0.02, 0.04, 0.06].iter().map(|&j| moved_ppe(j)).collect();
+        assert!(systems.windows(2).any(|w| w[0].particle_of != w[1].particle_of), "the rows change between the systems");
+        // the two-level solver keeps its fine level's factor too
+        for preconditioner in [Preconditioner::TwoLevel, Preconditioner::ModifiedIncompleteCholesky { omega: 0.97 }] {
+            let options = SolverOptions { preconditioner, rel_tolerance: 1e-8, factor_reuse: 4, ..SolverOptions::default() };
+            let mut workspace = Workspace::default();
+            for (k, eq) in systems.iter().enumerate() {
+                let rows = RowIdentity { particle_of: &eq.particle_of, epoch: 7 };
+                let mut x = vec![0.0; eq.rhs.len()];
+                let stats = solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
+                // the stopping rule is on the updated residual; the true one is within a hair of it
+                assert!(stats.relative_residual <= 1.5e-8, "system {k}: {stats:?}");
+                assert_eq!(workspace.kept.solves, k + 1, "system {k} was served by the first factor");
+                let mut fresh = vec![0.0; eq.rhs.len()];
+                solve(&eq.matrix, &eq.rhs, &mut fresh, &options, false).expect("converges");
+                let scale = fresh.iter().map(|v| v * v).sum::<f64>().sqrt();
+                let diff = x.iter().zip(&fresh).map(|(u, v)| (u - v).powi(2)).sum::<f64>().sqrt();
+                // both within 1e-8 of the solution in the residual; the matrix's condition (~1e4)
+                // takes that to ~1e-4 in the solution at most
+                assert!(diff <= 1e-4 * scale, "{preconditioner:?}, system {k}: {diff:e} of {scale:e}");
+            }
+        }
+        let options = SolverOptions { rel_tolerance: 1e-8, factor_reuse: 4, ..SolverOptions::default() };
+        let mut workspace = Workspace::default();
+        let eq = &systems[0];
+        let mut x = vec![0.0; eq.rhs.len()];
+        let rows = RowIdentity { particle_of: &eq.particle_of, epoch: 7 };
+        solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
+        // another numbering: factored afresh
+        let eq = &systems[1];
+        let rows = RowIdentity { particle_of: &eq.particle_of, epoch: 8 };
+        let mut x = vec![0.0; eq.rhs.len()];
+        solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
+        assert_eq!(workspace.kept.solves, 1);
+        // factor_reuse 1: solve_with's answer, bit for bit, and nothing kept
+        let once = SolverOptions { factor_reuse: 1, ..options };
+        let (mut a, mut b) = (vec![0.0; eq.rhs.len()], vec![0.0; eq.rhs.len()]);
+        solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut a, &once, false, Some(rows)).expect("converges");
+        solve_with(&mut Workspace::default(), &eq.matrix, &eq.rhs, &mut b, &once, false).expect("converges");
+        assert_eq!(a, b);
+        assert!(workspace.kept_factor().is_none());
+    }
+
+    /// A kept factor taken out ([`Workspace::kept_factor`]) and put back into another workspace
+    /// solves the next system bit for bit as the first workspace does; arrays that are not a
+    /// factor's are refused, naming what does not fit.
+    #[test]
+    fn a_kept_factor_put_back_solves_bit_for_bit() {
+        let (first, next) = (moved_ppe(0.0), moved_ppe(0.03));
+        let options = SolverOptions { rel_tolerance: 1e-8, factor_reuse: 4, ..SolverOptions::default() };
+        let mut one = Workspace::default();
+        let mut x = vec![0.0; first.rhs.len()];
+        solve_reusing(
+            &mut one,
+            &first.matrix,
+            &first.rhs,
+            &mut x,
+            &options,
+            false,
+            Some(RowIdentity { particle_of: &first.particle_of, epoch: 1 }),
+        )
+        .expect("converges");
+        let kept = one.kept_factor().expect("a factor is kept");
+        let mut two = Workspace::default();
+        two.restore_kept_factor(Some(kept.clone()), 1).expect("a factor");
+        let solve_next = |w: &mut Workspace| {
+            let mut x = vec![0.0; next.rhs.len()];
+            let rows = RowIdentity { particle_of: &next.particle_of, epoch: 1 };
+            let stats = solve_reusing(w, &next.matrix, &next.rhs, &mut x, &options, false, Some(rows)).expect("converges");
+            (x, stats.iterations)
+        };
+        assert_eq!(solve_next(&mut one), solve_next(&mut two));
+        assert_eq!(one.kept_factor(), two.kept_factor());
+        let mut bad = kept.clone();
+        bad.factor.lower_idx[0] = u32::MAX;
+        assert!(two.restore_kept_factor(Some(bad), 1).unwrap_err().contains("lower: row"));
+        let mut bad = kept;
+        bad.particle_of.pop();
+        assert!(two.restore_kept_factor(Some(bad), 1).unwrap_err().contains("rows for"));
     }
 
     #[test]

@@ -4,7 +4,7 @@
 use super::Simulation;
 use crate::error::{MpsError, Result};
 use crate::particles::{Kind, Particles};
-use crate::pressure::solver::SolveStats;
+use crate::pressure::solver::{KeptFactorState, SolveStats};
 use nalgebra::SVector;
 
 /// Everything of a [`Simulation`] that carries over from one step to the next, as plain data: with
@@ -44,6 +44,8 @@ pub struct State<const D: usize> {
     pub last_solve: SolveStats,
     pub cg_iterations: u64,
     pub extra_neighbor_searches: u64,
+    /// The factor of the pressure equation kept for the next solves (`factor_reuse` > 1), if one is.
+    pub factor: Option<KeptFactorState>,
 }
 
 impl<const D: usize> Simulation<D> {
@@ -69,6 +71,7 @@ impl<const D: usize> Simulation<D> {
             last_solve: self.counters.last_solve,
             cg_iterations: self.counters.cg_iterations,
             extra_neighbor_searches: self.counters.extra_neighbor_searches,
+            factor: self.buffers.solver_workspace.kept_factor(),
         }
     }
 
@@ -118,6 +121,17 @@ impl<const D: usize> Simulation<D> {
         if state.kind.iter().all(|&k| k != Kind::Fluid) {
             return Err(MpsError::invalid("state kind", "no fluid particle", "at least one fluid particle"));
         }
+        if let Some(i) = state.factor.as_ref().and_then(|f| f.particle_of.iter().position(|&p| p as usize >= n)) {
+            return Err(MpsError::invalid(
+                format!("state factor rows[{i}]"),
+                "a particle beyond the state's",
+                format!("a particle below {n}"),
+            ));
+        }
+        // the kept factor first (the last check), for the particle numbering the restore begins
+        let epoch = self.counters.particle_epoch + 1;
+        let workspace = &mut self.buffers.solver_workspace;
+        workspace.restore_kept_factor(state.factor, epoch).map_err(|e| MpsError::invalid("state factor", e, "a factor of its rows"))?;
         self.particles = Particles {
             position: state.position,
             velocity: state.velocity,
@@ -146,6 +160,7 @@ impl<const D: usize> Simulation<D> {
         self.counters.last_solve = state.last_solve;
         self.counters.cg_iterations = state.cg_iterations;
         self.counters.extra_neighbor_searches = state.extra_neighbor_searches;
+        self.counters.particle_epoch = epoch; // other particles: only the state's own factor serves them
         Ok(())
     }
 }

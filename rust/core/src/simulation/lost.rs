@@ -32,6 +32,7 @@ impl<const D: usize> Simulation<D> {
         }
         self.build_position.clear(); // indices changed: the neighbour list is stale
         self.counters.lost += (n - self.particles.len()) as u64;
+        self.counters.particle_epoch += 1;
     }
 
     /// Fluid particles that left the domain and were removed so far (`lost_particles = "remove"`).

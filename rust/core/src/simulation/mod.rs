@@ -92,6 +92,9 @@ struct Counters {
     parallel_steps: u64,
     /// Fluid particles that left the domain and were removed ([`crate::health::LostParticles::Remove`]).
     lost: u64,
+    /// Changes whenever particles are added, removed or renumbered: a kept factor of the pressure
+    /// equation serves only systems of the same numbering ([`crate::pressure::solver::RowIdentity`]).
+    particle_epoch: u64,
 }
 
 /// The porous zones and the local medium of every particle.

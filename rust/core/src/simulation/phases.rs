@@ -19,7 +19,7 @@ use crate::health;
 use crate::kernel::weight;
 use crate::particles::{Kind, Particles};
 use crate::pressure::scheme::System;
-use crate::pressure::solver::solve_with;
+use crate::pressure::solver::{RowIdentity, solve_reusing};
 use crate::pressure::source::SourceCoefficients;
 use crate::pressure::{NO_ROW, PorousPressure};
 use nalgebra::SVector;
@@ -275,7 +275,9 @@ impl<const D: usize> Simulation<D> {
         let x = &mut self.buffers.unknowns;
         x.clear();
         x.extend(equation.particle_of.iter().map(|&i| self.particles.pressure[i as usize]));
-        let result = solve_with(&mut self.buffers.solver_workspace, &equation.matrix, &equation.rhs, x, &self.params.solver, parallel);
+        let rows = RowIdentity { particle_of: &equation.particle_of, epoch: self.counters.particle_epoch };
+        let workspace = &mut self.buffers.solver_workspace;
+        let result = solve_reusing(workspace, &equation.matrix, &equation.rhs, x, &self.params.solver, parallel, Some(rows));
         match result {
             Ok(stats) => {
                 self.counters.last_solve = stats;
@@ -421,6 +423,7 @@ impl<const D: usize> Simulation<D> {
         }
         if before != (o.removed, o.generated, o.absorbed) {
             self.build_position.clear(); // indices changed: the neighbour list is stale
+            self.counters.particle_epoch += 1;
         }
         if self.effects.inflow || self.effects.outflow {
             self.timers.effects.open_boundaries += t.elapsed();

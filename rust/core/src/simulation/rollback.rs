@@ -68,6 +68,7 @@ impl<const D: usize> Simulation<D> {
         self.porous.local.porosity.clone_from(&k.porosity);
         let c = &mut self.counters;
         (c.last_solve, c.cg_iterations, c.extra_neighbor_searches) = (k.last_solve, k.cg_iterations, k.extra_neighbor_searches);
+        c.particle_epoch += 1; // the failed step's solve may have changed the kept factor: a new one next
         if self.build_position != k.build_position {
             if k.build_position.is_empty() {
                 self.build_position.clear();
