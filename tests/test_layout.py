@@ -32,6 +32,7 @@ LIBRARY = [
 DATA_FILES = [
     "buchner2002_dambreak_wall_pressure_jaxsph.csv",
     "koshizuka_oka_1996_front_pysph.csv",
+    "lin1998_porous_dambreak_h0.35m_free_surface_olaflow.csv",
     "martin_moyce_1952_front_n2_a1.125in_pysph.csv",
     "martin_moyce_1952_front_n2_lethe.csv",
     "morris1997_poiseuille_startup_analytic.csv",
