@@ -235,6 +235,60 @@ def porous_dam_break(
     return sim
 
 
+def lin1998_dam_break(spacing: float = 0.005, dt: float | None = None, **options: Any) -> Simulation:
+    """Dam break through a porous dam of crushed rock, after Lin (1998, PhD thesis, Cornell Univ.;
+    the facility of Liu et al. 1999, J. Waterw. Port Coast. Ocean Eng. 125(6):322–330), as olaFlow
+    sets it up (``tutorials/CR35_dambreak``; the free surface measured at t = 0.35 … 1.95 s is in
+    ``mpsflow/studies/data/lin1998_porous_dambreak_h0.35m_free_surface_olaflow.csv``). 2-D:
+
+    * an open tank 0.89 m long and 0.58 m high;
+    * the reservoir: water from x = 0 to 0.29 m up to h = 0.35 m, released at t = 0;
+    * a porous dam of crushed rock from x = 0.30 to 0.59 m over the tank's whole height:
+      n = 0.49, d50 = 15.9 mm, a = 0.023 s/m, b = 55.6 s²/m², γ = 0.34 (olaFlow's coefficients
+      with KC → ∞, in mpsflow's form i = a u + b u|u|);
+    * a thin layer of water over the floor from the reservoir's end to the far wall, in the dam
+      and downstream of it: 0.022 m as the data's t = 0 outline gives it (0.0229 m at x = 0.294 m,
+      0.0215 m at the far wall; olaFlow's own set-up fills 0.025 m), in whole rows (at least one).
+
+    The reservoir's length and height and the layer's depth are rounded to whole spacings (the
+    first two are exact at l0 = 10, 5 and 2.5 mm). ``dt`` defaults to the module's Courant rule
+    (C = 0.2 at √(2 g h)). ``options`` go to the :class:`~mpsflow.Simulation` unchanged (a porous
+    model, a formulation, …). ``sim.info``: ``h`` and ``reservoir`` (the water column's height and
+    length used), ``layer`` (the thin layer's depth used), ``tank`` (length, height), ``dam`` (x
+    from, x to), ``dam_height``, ``medium``."""
+    _check(dict(spacing=spacing, dt=dt), optional=("dt",))
+    tank_length, tank_height = 0.89, 0.58
+    dam = (0.30, 0.59)
+    # The dam's height: the data's header gives only its x extent (0.30 < x < 0.59 m), which is
+    # olaFlow's porous zone, and in olaFlow's CR35 case that zone covers the tank's whole height.
+    # So the dam here spans the full height. Nothing hangs on it: the water never rises above the
+    # reservoir's 0.35 m (the highest measured point in the dam is 0.29 m, at t = 0.35 s), so any
+    # dam taller than the water would give the same flow, and the full height needs no guess at
+    # where a crest would be.
+    rock = Medium(porosity=0.49, a=0.023, b=55.6, gamma=0.34, name="crushed rock (Lin 1998)", d50=0.0159)
+    reservoir = max(1, round(0.29 / spacing)) * spacing
+    h = max(1, round(0.35 / spacing)) * spacing
+    layer = max(1, round(0.022 / spacing)) * spacing
+    scene = Scene(spacing=spacing, dim=2)
+    scene.add_tank(Box((0, 0), (tank_length, tank_height)))
+    scene.add_water(Box((0, 0), (reservoir, h)))
+    scene.add_water(Box((reservoir, 0), (tank_length, layer)))
+    scene.add_porous_zone(Box((dam[0], -spacing), (dam[1], tank_height)), rock)
+    if dt is None:
+        dt = _courant_dt(spacing, math.sqrt(2 * G * h))
+    sim = Simulation(scene, dt=dt, **options)
+    sim.info = {
+        "h": h,
+        "reservoir": reservoir,
+        "layer": layer,
+        "tank": (tank_length, tank_height),
+        "dam": dam,
+        "dam_height": tank_height,
+        "medium": rock,
+    }
+    return sim
+
+
 def paper_seepage(
     medium: Medium | None = None,
     h2: float = 0.25,
