@@ -177,6 +177,7 @@ API_MODULES = [
     "mpsflow.studies.paper",
     "mpsflow.studies.stability",
     "mpsflow.studies.accuracy",
+    "mpsflow.studies.lin1998",
 ]
 """The modules the API reference documents: the library and the studies; not the command line
 (``mpsflow.cli``, ``mpsflow.commands``: ``mpsflow --help``), the progress bar's helper or the

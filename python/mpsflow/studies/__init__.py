@@ -4,6 +4,8 @@ imports them.
 * :mod:`mpsflow.studies.paper` — the paper's seepage study (Figs. 5–7, Table 4; ``mpsflow paper``);
 * :mod:`mpsflow.studies.accuracy` — accuracy against cost along single knobs (``mpsflow study accuracy``);
 * :mod:`mpsflow.studies.stability` — the hard cases under each stabilisation scheme (``mpsflow study stability``);
+* :mod:`mpsflow.studies.lin1998` — the Lin (1998) crushed-rock dam break against its measured free surface
+  (``python -m mpsflow.studies.lin1998``);
 * :mod:`mpsflow.studies.bench` — the benchmarks (``python -m mpsflow.bench``).
 
 The reference data they and the tests read ship with the package in ``mpsflow/studies/data/``
