@@ -53,6 +53,7 @@ nav:
   - What the engine does: engine.md
   - Porous zones and media: porous.md
   - "Volume-conserving porous model: first attempt": porous/volume_model_attempt.md
+  - "Lin (1998) dam break through crushed rock": porous/lin1998.md
   - Results:
       - The paper's seepage study: paper/index.md
       - Table 4: paper/table4.md
