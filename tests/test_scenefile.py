@@ -11,6 +11,7 @@ SHIPPED = [
     "brinkman_channel",
     "dam_break",
     "hydrostatic_tank",
+    "lin1998_dam_break",
     "paper_seepage",
     "poiseuille",
     "porous_channel",
