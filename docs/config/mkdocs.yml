@@ -68,6 +68,7 @@ nav:
       - Full study, orders: study/full/convergence.md
       - Speed: bench/index.md
       - Beside MPS-Basic: bench/peers.md
+      - Small scenes: bench/small.md
       - A million particles: bench/size.md
       - Engine benchmark: bench/engine.md
       - Scaling: bench/scaling.md
