@@ -219,6 +219,26 @@ pub struct Workspace {
     deflation: Deflation,
     /// Whom the factor's rows belong to, for its reuse ([`SolverOptions::factor_reuse`]).
     kept: KeptFactor,
+    /// The factor a solve replaced since the last [`Workspace::mark`], kept (with its rows, in
+    /// `kept.spare_particle_of`) until the next mark so that [`Workspace::roll_back`] can put it
+    /// back; also the storage the next factorisation fills. With factor reuse the workspace holds
+    /// two factors.
+    spare: Option<IncompleteCholesky<f32>>,
+    undo: Undo,
+}
+
+/// What [`Workspace::roll_back`] returns to: the kept factor's bookkeeping at the last
+/// [`Workspace::mark`], and whether a solve since made a new factor (the old one then waits in
+/// the spare slot).
+#[derive(Debug, Clone, Copy, Default)]
+struct Undo {
+    armed: bool,
+    refactored: bool,
+    valid: bool,
+    epoch: u64,
+    made_with: (f64, usize),
+    solves: usize,
+    first_iterations: usize,
 }
 
 /// Who the rows of a system are, so that a factor of an earlier system can serve it
@@ -244,6 +264,8 @@ struct KeptFactor {
     /// The factor's row of each particle ([`NO_FACTOR_ROW`] where none), and the particles of its rows.
     row_of_particle: Vec<u32>,
     particle_of: Vec<u32>,
+    /// The rows of the factor in the spare slot ([`Workspace::roll_back`]).
+    spare_particle_of: Vec<u32>,
     /// Per row of the system being solved: its row in the factor, and `1/a_ii` for the rows it lacks.
     map: Vec<u32>,
     inverse_diagonal: Vec<f64>,
@@ -298,7 +320,41 @@ impl Workspace {
         let rows = RowIdentity { particle_of: &state.particle_of, epoch };
         self.kept.record(&rows, (state.omega, state.couplings as usize), state.first_iterations as usize);
         self.kept.solves = state.solves as usize;
+        self.undo.armed = false;
         Ok(())
+    }
+
+    /// Marks the state of the kept factor that [`Workspace::roll_back`] returns to (a simulation
+    /// marks it before each step, whose one pressure solve may replace the factor).
+    pub fn mark(&mut self) {
+        let k = &self.kept;
+        self.undo = Undo {
+            armed: true,
+            refactored: false,
+            valid: k.valid,
+            epoch: k.epoch,
+            made_with: k.made_with,
+            solves: k.solves,
+            first_iterations: k.first_iterations,
+        };
+    }
+
+    /// Puts the kept factor back as it was at the last [`Workspace::mark`] (after a failed step):
+    /// its bookkeeping, and the factor itself where a solve since made a new one. Without a mark,
+    /// nothing.
+    pub fn roll_back(&mut self) {
+        let u = self.undo;
+        if !u.armed {
+            return;
+        }
+        if u.refactored {
+            std::mem::swap(&mut self.factor, &mut self.spare);
+            std::mem::swap(&mut self.kept.particle_of, &mut self.kept.spare_particle_of);
+            self.kept.index_rows();
+        }
+        let k = &mut self.kept;
+        (k.valid, k.epoch, k.made_with, k.solves, k.first_iterations) = (u.valid, u.epoch, u.made_with, u.solves, u.first_iterations);
+        self.undo.armed = false;
     }
 }
 
@@ -308,26 +364,26 @@ const NO_FACTOR_ROW: u32 = u32::MAX;
 impl KeptFactor {
     /// Records the rows of a fresh factor.
     fn record(&mut self, rows: &RowIdentity<'_>, made_with: (f64, usize), iterations: usize) {
-        for &p in &self.particle_of {
-            if let Some(r) = self.row_of_particle.get_mut(p as usize) {
-                *r = NO_FACTOR_ROW;
-            }
-        }
-        let top = rows.particle_of.iter().map(|&p| p as usize + 1).max().unwrap_or(0);
-        if self.row_of_particle.len() < top {
-            self.row_of_particle.resize(top, NO_FACTOR_ROW);
-        }
-        for (r, &p) in rows.particle_of.iter().enumerate() {
-            self.row_of_particle[p as usize] = r as u32;
-        }
         self.particle_of.clear();
         self.particle_of.extend_from_slice(rows.particle_of);
+        self.index_rows();
         (self.valid, self.epoch, self.made_with, self.solves, self.first_iterations) = (true, rows.epoch, made_with, 1, iterations);
+    }
+
+    /// The factor's row of each particle, from the particles of its rows.
+    fn index_rows(&mut self) {
+        let top = self.particle_of.iter().map(|&p| p as usize + 1).max().unwrap_or(0);
+        self.row_of_particle.clear();
+        self.row_of_particle.resize(top, NO_FACTOR_ROW);
+        for (r, &p) in self.particle_of.iter().enumerate() {
+            self.row_of_particle[p as usize] = r as u32;
+        }
     }
 
     /// Whether the kept factor may serve a system of `rows` (then maps its rows to the factor's).
     fn serves(&mut self, a: &SymmetricCsr, rows: &RowIdentity<'_>, made_with: (f64, usize), reuse: usize) -> bool {
-        if !(self.valid && self.epoch == rows.epoch && self.made_with == made_with && self.solves < reuse) {
+        let known = rows.particle_of.len() == a.nrows();
+        if !(known && self.valid && self.epoch == rows.epoch && self.made_with == made_with && self.solves < reuse) {
             return false;
         }
         self.map.clear();
@@ -631,7 +687,7 @@ pub fn solve_reusing(
                 fused_cg(a, b, x, &mut workspace.blocks, options, parallel, &mut workspace.vectors, deflation, true)
             } else {
                 let reuse = rows.filter(|_| options.factor_reuse > 1);
-                let Workspace { factor, vectors, kept, deflation: coarse, .. } = workspace;
+                let Workspace { factor, vectors, kept, deflation: coarse, spare, undo, .. } = workspace;
                 let mut deflation = two_level.then_some(coarse);
                 let mut stale = None;
                 if let (Some(rows), Some(f)) = (&reuse, factor.as_ref()) {
@@ -648,7 +704,20 @@ pub fn solve_reusing(
                 match stale {
                     Some(done) => done,
                     None => {
+                        // the factor a mark may need back waits in the spare slot; the new one is
+                        // made in the spare's storage
+                        let keep_old = reuse.is_some() && undo.armed && !undo.refactored && factor.is_some();
+                        if keep_old {
+                            match spare.as_mut() {
+                                Some(s) => s.refactor(a, omega, couplings),
+                                None => *spare = Some(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
+                            }
+                            std::mem::swap(factor, spare);
+                            std::mem::swap(&mut kept.particle_of, &mut kept.spare_particle_of);
+                            undo.refactored = true;
+                        }
                         let factor = match factor {
+                            Some(f) if keep_old => f,
                             Some(f) => {
                                 f.refactor(a, omega, couplings);
                                 f
@@ -657,7 +726,10 @@ pub fn solve_reusing(
                         };
                         let outcome = fused_cg(a, b, x, factor, options, parallel, vectors, deflation, false);
                         match (&reuse, &outcome) {
-                            (Some(rows), Ok(iterations)) => kept.record(rows, (omega, couplings), *iterations),
+                            // kept only for a system whose every row names its particle
+                            (Some(rows), Ok(iterations)) if rows.particle_of.len() == n => {
+                                kept.record(rows, (omega, couplings), *iterations)
+                            }
                             _ => kept.valid = false,
                         }
                         outcome
@@ -820,6 +892,36 @@ mod tests {
         solve_with(&mut Workspace::default(), &eq.matrix, &eq.rhs, &mut b, &once, false).expect("converges");
         assert_eq!(a, b);
         assert!(workspace.kept_factor().is_none());
+    }
+
+    /// [`Workspace::roll_back`] returns the kept factor to the last [`Workspace::mark`], whether
+    /// the solves since served from it or replaced it (a new numbering forces a new factor), and
+    /// the next solve then gives what it gives after the mark, bit for bit.
+    #[test]
+    fn a_rolled_back_workspace_keeps_the_factor_of_its_mark() {
+        let (first, next) = (moved_ppe(0.0), moved_ppe(0.03));
+        let options = SolverOptions { rel_tolerance: 1e-8, factor_reuse: 4, ..SolverOptions::default() };
+        let solve_one = |w: &mut Workspace, eq: &crate::pressure::PressureEquation, epoch: u64| {
+            let mut x = vec![0.0; eq.rhs.len()];
+            let rows = RowIdentity { particle_of: &eq.particle_of, epoch };
+            let stats = solve_reusing(w, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
+            (x, stats.iterations)
+        };
+        let mut w = Workspace::default();
+        w.mark();
+        solve_one(&mut w, &first, 1);
+        let at_mark = w.kept_factor().expect("kept");
+        for epoch in [1, 2] {
+            // served from the kept factor (epoch 1) or replaced by a new one (epoch 2)
+            w.mark();
+            solve_one(&mut w, &next, epoch);
+            assert_eq!(w.kept.solves == 2, epoch == 1);
+            w.roll_back();
+            assert_eq!(w.kept_factor().as_ref(), Some(&at_mark), "epoch {epoch}");
+        }
+        let mut fresh = Workspace::default();
+        fresh.restore_kept_factor(Some(at_mark), 1).expect("a factor");
+        assert_eq!(solve_one(&mut w, &next, 1), solve_one(&mut fresh, &next, 1));
     }
 
     /// A kept factor taken out ([`Workspace::kept_factor`]) and put back into another workspace

@@ -53,6 +53,7 @@ impl<const D: usize> Simulation<D> {
         k.build_position.clone_from(&self.build_position);
         let c = &self.counters;
         (k.last_solve, k.cg_iterations, k.extra_neighbor_searches) = (c.last_solve, c.cg_iterations, c.extra_neighbor_searches);
+        self.buffers.solver_workspace.mark();
     }
 
     /// After a failed step: the particles, outputs, counters and neighbour list of the last good
@@ -68,7 +69,7 @@ impl<const D: usize> Simulation<D> {
         self.porous.local.porosity.clone_from(&k.porosity);
         let c = &mut self.counters;
         (c.last_solve, c.cg_iterations, c.extra_neighbor_searches) = (k.last_solve, k.cg_iterations, k.extra_neighbor_searches);
-        c.particle_epoch += 1; // the failed step's solve may have changed the kept factor: a new one next
+        self.buffers.solver_workspace.roll_back(); // the kept factor as before the step
         if self.build_position != k.build_position {
             if k.build_position.is_empty() {
                 self.build_position.clear();
