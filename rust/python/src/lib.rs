@@ -445,11 +445,13 @@ fn state_dict<'py, const D: usize>(py: Python<'py>, st: &State<D>) -> PyResult<B
     Ok(d)
 }
 
+/// Entry `key` of a state dict as a `T`; an error naming the key and `what` it should be.
+fn item<'py, T: for<'a> FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
+    let v = d.get_item(key)?.ok_or_else(|| invalid("state", format!("no '{key}'"), &format!("a state dict with '{key}' ({what})")))?;
+    v.extract::<T>().map_err(|_| invalid(&format!("state {key}"), format!("a {}", v.get_type()), what))
+}
+
 fn state_from_dict<const D: usize>(d: &Bound<'_, PyDict>) -> PyResult<State<D>> {
-    fn item<'py, T: for<'a> FromPyObjectOwned<'py>>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<T> {
-        let v = d.get_item(key)?.ok_or_else(|| invalid("state", format!("no '{key}'"), &format!("a state dict with '{key}' ({what})")))?;
-        v.extract::<T>().map_err(|_| invalid(&format!("state {key}"), format!("a {}", v.get_type()), what))
-    }
     let positions = |key: &str| -> PyResult<Vec<SVector<f64, D>>> {
         let a: PyReadonlyArray2<'_, f64> = item(d, key, &format!("a float64 array of shape (N, {D})"))?;
         vectors::<D>(&format!("state {key}"), &a, None)
@@ -503,10 +505,8 @@ fn kept_factor(d: &Bound<'_, PyDict>) -> PyResult<Option<KeptFactorState>> {
     if !d.contains("factor_rows")? {
         return Ok(None);
     }
-    fn array<'py, T: numpy::Element + Clone>(d: &Bound<'py, PyDict>, key: &str, what: &str) -> PyResult<Vec<T>> {
-        let v = d.get_item(key)?.ok_or_else(|| invalid("state", format!("no '{key}'"), &format!("a state dict with '{key}' ({what})")))?;
-        let a: PyReadonlyArray1<'_, T> = v.extract().map_err(|_| invalid(&format!("state {key}"), format!("a {}", v.get_type()), what))?;
-        Ok(a.as_array().to_vec())
+    fn array<T: numpy::Element + Clone + 'static>(d: &Bound<'_, PyDict>, key: &str, what: &str) -> PyResult<Vec<T>> {
+        Ok(item::<PyReadonlyArray1<'_, T>>(d, key, what)?.as_array().to_vec())
     }
     let counts: Vec<u64> = array(d, "factor_counts", "a uint64 array of 4")?;
     let omega: Vec<f64> = array(d, "factor_omega", "a float64 array of 1")?;

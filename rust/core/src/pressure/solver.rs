@@ -234,9 +234,18 @@ pub struct Workspace {
 struct Undo {
     armed: bool,
     refactored: bool,
+    book: FactorBook,
+}
+
+/// What is known of the kept factor besides its rows.
+#[derive(Debug, Clone, Copy, Default)]
+struct FactorBook {
+    /// Whether the factor may serve another solve.
     valid: bool,
     epoch: u64,
+    /// The relaxation and coupling budget it was made with.
     made_with: (f64, usize),
+    /// Solves it has served, and the iterations of the first (its own system's).
     solves: usize,
     first_iterations: usize,
 }
@@ -253,14 +262,7 @@ pub struct RowIdentity<'a> {
 /// The bookkeeping of a factor kept across solves.
 #[derive(Debug, Clone, Default)]
 struct KeptFactor {
-    /// Whether the factor may serve another solve.
-    valid: bool,
-    epoch: u64,
-    /// The relaxation and coupling budget it was made with.
-    made_with: (f64, usize),
-    /// Solves it has served, and the iterations of the first (its own system's).
-    solves: usize,
-    first_iterations: usize,
+    book: FactorBook,
     /// The factor's row of each particle ([`NO_FACTOR_ROW`] where none), and the particles of its rows.
     row_of_particle: Vec<u32>,
     particle_of: Vec<u32>,
@@ -292,15 +294,15 @@ pub struct KeptFactorState {
 impl Workspace {
     /// The factor kept for the next solve, if one is ([`SolverOptions::factor_reuse`] > 1).
     pub fn kept_factor(&self) -> Option<KeptFactorState> {
-        let k = &self.kept;
-        let f = self.factor.as_ref().filter(|_| k.valid)?;
+        let (k, book) = (&self.kept, self.kept.book);
+        let f = self.factor.as_ref().filter(|_| book.valid)?;
         Some(KeptFactorState {
             factor: f.to_arrays(),
             particle_of: k.particle_of.clone(),
-            solves: k.solves as u64,
-            first_iterations: k.first_iterations as u64,
-            omega: k.made_with.0,
-            couplings: k.made_with.1 as u64,
+            solves: book.solves as u64,
+            first_iterations: book.first_iterations as u64,
+            omega: book.made_with.0,
+            couplings: book.made_with.1 as u64,
         })
     }
 
@@ -309,7 +311,7 @@ impl Workspace {
     /// its rows.
     pub fn restore_kept_factor(&mut self, state: Option<KeptFactorState>, epoch: u64) -> Result<(), String> {
         let Some(state) = state else {
-            self.kept.valid = false;
+            self.kept.book.valid = false;
             return Ok(());
         };
         let factor = IncompleteCholesky::<f32>::from_arrays(state.factor)?;
@@ -319,7 +321,7 @@ impl Workspace {
         self.factor = Some(factor);
         let rows = RowIdentity { particle_of: &state.particle_of, epoch };
         self.kept.record(&rows, (state.omega, state.couplings as usize), state.first_iterations as usize);
-        self.kept.solves = state.solves as usize;
+        self.kept.book.solves = state.solves as usize;
         self.undo.armed = false;
         Ok(())
     }
@@ -327,16 +329,7 @@ impl Workspace {
     /// Marks the state of the kept factor that [`Workspace::roll_back`] returns to (a simulation
     /// marks it before each step, whose one pressure solve may replace the factor).
     pub fn mark(&mut self) {
-        let k = &self.kept;
-        self.undo = Undo {
-            armed: true,
-            refactored: false,
-            valid: k.valid,
-            epoch: k.epoch,
-            made_with: k.made_with,
-            solves: k.solves,
-            first_iterations: k.first_iterations,
-        };
+        self.undo = Undo { armed: true, refactored: false, book: self.kept.book };
     }
 
     /// Puts the kept factor back as it was at the last [`Workspace::mark`] (after a failed step):
@@ -352,9 +345,24 @@ impl Workspace {
             std::mem::swap(&mut self.kept.particle_of, &mut self.kept.spare_particle_of);
             self.kept.index_rows();
         }
-        let k = &mut self.kept;
-        (k.valid, k.epoch, k.made_with, k.solves, k.first_iterations) = (u.valid, u.epoch, u.made_with, u.solves, u.first_iterations);
+        self.kept.book = u.book;
         self.undo.armed = false;
+    }
+}
+
+/// The IC(0)/MIC(0) factor of `a` in `slot`: made in its storage where it holds one.
+fn factor_into<'s>(
+    slot: &'s mut Option<IncompleteCholesky<f32>>,
+    a: &SymmetricCsr,
+    omega: f64,
+    couplings: usize,
+) -> &'s mut IncompleteCholesky<f32> {
+    match slot {
+        Some(f) => {
+            f.refactor(a, omega, couplings);
+            f
+        }
+        none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
     }
 }
 
@@ -367,7 +375,7 @@ impl KeptFactor {
         self.particle_of.clear();
         self.particle_of.extend_from_slice(rows.particle_of);
         self.index_rows();
-        (self.valid, self.epoch, self.made_with, self.solves, self.first_iterations) = (true, rows.epoch, made_with, 1, iterations);
+        self.book = FactorBook { valid: true, epoch: rows.epoch, made_with, solves: 1, first_iterations: iterations };
     }
 
     /// The factor's row of each particle, from the particles of its rows.
@@ -383,7 +391,8 @@ impl KeptFactor {
     /// Whether the kept factor may serve a system of `rows` (then maps its rows to the factor's).
     fn serves(&mut self, a: &SymmetricCsr, rows: &RowIdentity<'_>, made_with: (f64, usize), reuse: usize) -> bool {
         let known = rows.particle_of.len() == a.nrows();
-        if !(known && self.valid && self.epoch == rows.epoch && self.made_with == made_with && self.solves < reuse) {
+        let b = &self.book;
+        if !(known && b.valid && b.epoch == rows.epoch && b.made_with == made_with && b.solves < reuse) {
             return false;
         }
         self.map.clear();
@@ -400,9 +409,10 @@ impl KeptFactor {
     /// After a solve with the kept factor: counts it, and retires the factor when its iterations
     /// grew by more than a quarter (and two) over its own system's.
     fn served(&mut self, iterations: usize) {
-        self.solves += 1;
-        if 4 * iterations > 5 * self.first_iterations + 8 {
-            self.valid = false;
+        let b = &mut self.book;
+        b.solves += 1;
+        if 4 * iterations > 5 * b.first_iterations + 8 {
+            b.valid = false;
         }
     }
 }
@@ -696,7 +706,7 @@ pub fn solve_reusing(
                         let outcome = fused_cg(a, b, x, precond, options, parallel, vectors, deflation.as_deref_mut(), false);
                         match outcome {
                             Ok(iterations) => kept.served(iterations),
-                            Err(_) => kept.valid = false, // factored afresh below, from where it stopped
+                            Err(_) => kept.book.valid = false, // factored afresh below, from where it stopped
                         }
                         stale = outcome.ok().map(Ok);
                     }
@@ -708,29 +718,19 @@ pub fn solve_reusing(
                         // made in the spare's storage
                         let keep_old = reuse.is_some() && undo.armed && !undo.refactored && factor.is_some();
                         if keep_old {
-                            match spare.as_mut() {
-                                Some(s) => s.refactor(a, omega, couplings),
-                                None => *spare = Some(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
-                            }
+                            factor_into(spare, a, omega, couplings);
                             std::mem::swap(factor, spare);
                             std::mem::swap(&mut kept.particle_of, &mut kept.spare_particle_of);
                             undo.refactored = true;
                         }
-                        let factor = match factor {
-                            Some(f) if keep_old => f,
-                            Some(f) => {
-                                f.refactor(a, omega, couplings);
-                                f
-                            }
-                            none => none.insert(IncompleteCholesky::<f32>::with_couplings(a, omega, couplings)),
-                        };
+                        let factor = if keep_old { factor.as_mut().expect("made above") } else { factor_into(factor, a, omega, couplings) };
                         let outcome = fused_cg(a, b, x, factor, options, parallel, vectors, deflation, false);
                         match (&reuse, &outcome) {
                             // kept only for a system whose every row names its particle
                             (Some(rows), Ok(iterations)) if rows.particle_of.len() == n => {
                                 kept.record(rows, (omega, couplings), *iterations)
                             }
-                            _ => kept.valid = false,
+                            _ => kept.book.valid = false,
                         }
                         outcome
                     }
@@ -863,7 +863,7 @@ mod tests {
                 let stats = solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
                 // the stopping rule is on the updated residual; the true one is within a hair of it
                 assert!(stats.relative_residual <= 1.5e-8, "system {k}: {stats:?}");
-                assert_eq!(workspace.kept.solves, k + 1, "system {k} was served by the first factor");
+                assert_eq!(workspace.kept.book.solves, k + 1, "system {k} was served by the first factor");
                 let mut fresh = vec![0.0; eq.rhs.len()];
                 solve(&eq.matrix, &eq.rhs, &mut fresh, &options, false).expect("converges");
                 let scale = fresh.iter().map(|v| v * v).sum::<f64>().sqrt();
@@ -884,7 +884,7 @@ mod tests {
         let rows = RowIdentity { particle_of: &eq.particle_of, epoch: 8 };
         let mut x = vec![0.0; eq.rhs.len()];
         solve_reusing(&mut workspace, &eq.matrix, &eq.rhs, &mut x, &options, false, Some(rows)).expect("converges");
-        assert_eq!(workspace.kept.solves, 1);
+        assert_eq!(workspace.kept.book.solves, 1);
         // factor_reuse 1: solve_with's answer, bit for bit, and nothing kept
         let once = SolverOptions { factor_reuse: 1, ..options };
         let (mut a, mut b) = (vec![0.0; eq.rhs.len()], vec![0.0; eq.rhs.len()]);
@@ -915,7 +915,7 @@ mod tests {
             // served from the kept factor (epoch 1) or replaced by a new one (epoch 2)
             w.mark();
             solve_one(&mut w, &next, epoch);
-            assert_eq!(w.kept.solves == 2, epoch == 1);
+            assert_eq!(w.kept.book.solves == 2, epoch == 1);
             w.roll_back();
             assert_eq!(w.kept_factor().as_ref(), Some(&at_mark), "epoch {epoch}");
         }
