@@ -44,7 +44,7 @@ def snapshot_fields(sim: Any, fluid_only: bool = False) -> tuple[np.ndarray, dic
     """The points (N, 3) [m] and point data of a snapshot: ``velocity`` (N, 3) [m/s],
     ``speed`` [m/s], ``pressure`` [Pa], ``kind`` (0 fluid, 1 wall, 2 dummy, 3 inflow),
     ``porosity`` and ``number_density`` (quantities of the last step: NaN before the first step
-    where the engine has not computed them yet)."""
+    where the engine has not computed them yet; the number density is 0 at dummies)."""
     kind = np.asarray(sim.kind)
     keep = kind == FLUID if fluid_only else np.ones(len(kind), dtype=bool)
     v = _pad3(np.asarray(sim.velocities)[keep])

@@ -201,7 +201,8 @@ class Simulation:
 
     @property
     def number_density(self) -> np.ndarray:
-        """Particle number density n* of the last step."""
+        """Particle number density n* of the last step (0 at dummy wall particles, which only fill
+        their neighbours' number density: nothing is computed at them)."""
         return self._engine.number_density
 
     @property

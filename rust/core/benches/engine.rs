@@ -160,7 +160,15 @@ fn short_radius(c: &mut Criterion) {
     });
     group.bench_function("search_with_inner_list", |b| {
         b.iter(|| {
-            list.build_with_inner(&p.position, &scene.domain, LIST_RADIUS * l0, Some(INNER_RADIUS * l0), false);
+            list.build_with_inner(&p.position, &scene.domain, LIST_RADIUS * l0, Some(INNER_RADIUS * l0), &|_| true, false);
+            black_box(list.indices.len())
+        })
+    });
+    // as the step searches: no rows for the dummies
+    group.bench_function("search_with_inner_list_without_dummy_rows", |b| {
+        b.iter(|| {
+            let listed = |i: usize| p.kind[i].needs_neighbors();
+            list.build_with_inner(&p.position, &scene.domain, LIST_RADIUS * l0, Some(INNER_RADIUS * l0), &listed, false);
             black_box(list.indices.len())
         })
     });
@@ -170,7 +178,7 @@ fn short_radius(c: &mut Criterion) {
     let (mut n, mut gradient) = (vec![0.0; p.len()], vec![nalgebra::Vector2::zeros(); p.len()]);
     let (mut full, mut inner) = (NeighborList::default(), NeighborList::default());
     full.build(&p.position, &scene.domain, LIST_RADIUS * l0, false);
-    inner.build_with_inner(&p.position, &scene.domain, LIST_RADIUS * l0, Some(INNER_RADIUS * l0), false);
+    inner.build_with_inner(&p.position, &scene.domain, LIST_RADIUS * l0, Some(INNER_RADIUS * l0), &|_| true, false);
     for (name, list) in [("full_list", &full), ("inner_list", &inner)] {
         let stencil = Stencil { positions: &p.position, kinds: &p.kind, domain: &scene.domain, neighbors: list, parallel: false };
         group.bench_function(format!("number_density_{name}"), |b| b.iter(|| stencil.number_density(&kernel, black_box(&mut n))));

@@ -31,7 +31,9 @@ const SUBDIVISION: usize = 1;
 const MAX_SPAN: usize = 2 * SUBDIVISION + 3;
 
 /// Neighbours of every particle within `radius`, in CSR form: the neighbours of `i` are
-/// `indices[offsets[i]..offsets[i + 1]]` (never `i` itself). Symmetric: `j ∈ N(i) ⇔ i ∈ N(j)`.
+/// `indices[offsets[i]..offsets[i + 1]]` (never `i` itself). Symmetric, `j ∈ N(i) ⇔ i ∈ N(j)`,
+/// among the particles that have a row ([`NeighborList::build_with_inner`]'s `listed`); a
+/// particle without one is still the neighbour of those with one, and its own row is empty.
 #[derive(Debug, Clone, Default)]
 pub struct NeighborList {
     pub radius: f64,
@@ -228,19 +230,21 @@ impl NeighborList {
     /// Rebuilds the list for `positions`: all pairs with `|x_j − x_i| ≤ radius` (nearest periodic image).
     /// Runs in parallel when `parallel` is set and there are at least 30 000 particles.
     pub fn build<const D: usize>(&mut self, positions: &[SVector<f64, D>], domain: &Domain<D>, radius: f64, parallel: bool) {
-        self.build_with_inner(positions, domain, radius, None, parallel);
+        self.build_with_inner(positions, domain, radius, None, &|_| true, parallel);
     }
 
     /// [`NeighborList::build`], and with `inner` (a radius below `radius`) the inner list of the
     /// pairs within it, in the same pass and the same order (a pair is in it where the search's
     /// squared distance is at most `inner²`). Its reach is then `inner`, until
-    /// [`NeighborList::set_inner_drift`] lowers it.
+    /// [`NeighborList::set_inner_drift`] lowers it. Only the particles `i` with `listed(i)` get a
+    /// row (the others' rows are empty), but every particle is a candidate neighbour.
     pub fn build_with_inner<const D: usize>(
         &mut self,
         positions: &[SVector<f64, D>],
         domain: &Domain<D>,
         radius: f64,
         inner: Option<f64>,
+        listed: &(dyn Fn(usize) -> bool + Sync),
         parallel: bool,
     ) {
         let n = positions.len();
@@ -285,7 +289,9 @@ impl NeighborList {
         let r2 = radius * radius;
         let (cell_start, sorted, sorted_position) = (&self.cell_start, &self.sorted, &self.sorted_position);
         let search = |i: usize, found: &mut Found| {
-            Self::neighbors_of(i, positions, domain, &grid, radius, r2, inner_r2, cell_start, sorted, sorted_position, found)
+            if listed(i) {
+                Self::neighbors_of(i, positions, domain, &grid, radius, r2, inner_r2, cell_start, sorted, sorted_position, found)
+            }
         };
 
         // in parallel only for large sets: on two cores chunks in parallel (then concatenated) were
@@ -652,6 +658,44 @@ mod tests {
         }
     }
 
+    /// Particles without a row (`listed` false: the dummies of a simulation) have an empty one, and
+    /// are still in the rows of the others, as the brute-force search finds them, on one thread
+    /// and on several.
+    #[test]
+    fn particles_without_a_row_are_still_neighbours() {
+        let mut seed = 11;
+        let x: Vec<Vector2<f64>> = (0..40_000).map(|_| Vector2::new(lcg(&mut seed), 0.5 * lcg(&mut seed))).collect();
+        let domain = Domain::new(Aabb::new(Vector2::new(0.0, 0.0), Vector2::new(1.0, 0.5)), [false, false]);
+        let (r, inner) = (0.0066, 0.0046);
+        let expected = brute_force(&x, &domain, r);
+        let listed = |i: usize| i % 3 != 0;
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let mut unlisted_neighbours = 0;
+        for parallel in [false, true] {
+            let mut list = NeighborList::default();
+            pool.install(|| list.build_with_inner(&x, &domain, r, Some(inner), &listed, parallel));
+            for i in 0..x.len() {
+                let mut got = list.of(i).to_vec();
+                got.sort_unstable();
+                let mut got_inner = list.within(i, inner).to_vec();
+                got_inner.sort_unstable();
+                if listed(i) {
+                    assert_eq!(got, expected[i], "particle {i}, parallel {parallel}");
+                    unlisted_neighbours += expected[i].iter().filter(|&&j| !listed(j as usize)).count();
+                    let near: Vec<u32> = expected[i]
+                        .iter()
+                        .copied()
+                        .filter(|&j| domain.displacement(&x[i], &x[j as usize]).norm_squared() <= inner * inner)
+                        .collect();
+                    assert_eq!(got_inner, near, "particle {i} inside, parallel {parallel}");
+                } else {
+                    assert!(got.is_empty() && got_inner.is_empty(), "particle {i} has a row, parallel {parallel}");
+                }
+            }
+        }
+        assert!(unlisted_neighbours > 10_000, "the rows hold particles without one: {unlisted_neighbours}");
+    }
+
     #[test]
     fn random_cloud_matches_brute_force() {
         let mut seed = 7;
@@ -760,7 +804,7 @@ mod tests {
         fn check_inner<const D: usize>(x: &[SVector<f64, D>], domain: &Domain<D>, radius: f64, inner: f64) {
             for parallel in [false, true] {
                 let mut list = NeighborList::default();
-                list.build_with_inner(x, domain, radius, Some(inner), parallel);
+                list.build_with_inner(x, domain, radius, Some(inner), &|_| true, parallel);
                 let mut plain = NeighborList::default();
                 plain.build(x, domain, radius, parallel);
                 assert_eq!((&list.offsets, &list.indices), (&plain.offsets, &plain.indices), "the full list is unchanged");

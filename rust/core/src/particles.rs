@@ -35,6 +35,13 @@ impl Kind {
     pub fn moves(self) -> bool {
         matches!(self, Kind::Fluid)
     }
+    /// Particles whose own neighbours a step reads: all but dummies. A dummy only fills the
+    /// number density of the walls and the water near it; nothing is computed at it, so the
+    /// neighbour list holds no row for it (in 3-D about half of the particles are dummies) and its
+    /// number density is 0.
+    pub fn needs_neighbors(self) -> bool {
+        !matches!(self, Kind::Dummy)
+    }
 }
 
 /// All particles of a simulation, one array per quantity (index `i` is the same particle in each).

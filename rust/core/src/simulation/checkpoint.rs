@@ -2,6 +2,7 @@
 //! step to the next, as plain data.
 
 use super::Simulation;
+use super::phases::search_neighbors;
 use crate::error::{MpsError, Result};
 use crate::particles::{Kind, Particles};
 use crate::pressure::solver::{KeptFactorState, SolveStats};
@@ -150,8 +151,8 @@ impl<const D: usize> Simulation<D> {
         if state.neighbor_positions.is_empty() {
             self.build_position.clear();
         } else {
-            let (radius, inner) = self.list_radii();
-            self.neighbors.build_with_inner(&state.neighbor_positions, &self.domain, radius, inner, false);
+            let radii = self.list_radii();
+            search_neighbors(&mut self.neighbors, &state.neighbor_positions, &self.particles.kind, &self.domain, radii, false);
             self.build_position = state.neighbor_positions;
         }
         self.buffers.number_density = state.number_density;

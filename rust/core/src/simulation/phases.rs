@@ -9,6 +9,7 @@
 use super::{Simulation, stencil_of};
 use crate::boundaries::free_surface::detect_free_surface;
 use crate::boundaries::open::Inflow;
+use crate::domain::Domain;
 use crate::effects::collision::velocity_after_collision;
 use crate::effects::dynamic_stabilisation::dynamic_stabilisation_velocity;
 use crate::effects::porous::{assign_media, temporary_velocity};
@@ -17,6 +18,7 @@ use crate::effects::viscous_acceleration;
 use crate::error::Cause;
 use crate::health;
 use crate::kernel::weight;
+use crate::neighbors::NeighborList;
 use crate::particles::{Kind, Particles};
 use crate::pressure::scheme::System;
 use crate::pressure::solver::{RowIdentity, solve_reusing};
@@ -464,9 +466,9 @@ impl<const D: usize> Simulation<D> {
     /// The neighbour list at the current positions, and its inner list of the number-density
     /// radius plus the same skin (where that is shorter) for the operators of the short radius.
     fn build_neighbors(&mut self, parallel: bool) {
-        let (radius, inner) = self.list_radii();
+        let radii = self.list_radii();
         let p = &self.particles;
-        self.neighbors.build_with_inner(&p.position, &self.domain, radius, inner, parallel);
+        search_neighbors(&mut self.neighbors, &p.position, &p.kind, &self.domain, radii, parallel);
         self.build_position.clone_from(&p.position);
         self.counters.neighbor_searches += 1;
     }
@@ -520,6 +522,20 @@ fn update_each3<A: Send, B: Send, C: Send>(
     }
 }
 
+/// The neighbour list at `positions` of the `radii` of [`Simulation::list_radii`] (the list's and
+/// its inner list's), with a row for every particle whose kind needs one
+/// ([`Kind::needs_neighbors`]: not the dummies).
+pub(super) fn search_neighbors<const D: usize>(
+    list: &mut NeighborList,
+    positions: &[SVector<f64, D>],
+    kind: &[Kind],
+    domain: &Domain<D>,
+    (radius, inner): (f64, Option<f64>),
+    parallel: bool,
+) {
+    list.build_with_inner(positions, domain, radius, inner, &|i| kind[i].needs_neighbors(), parallel);
+}
+
 #[cfg(test)]
 mod tests {
     use crate::scene::examples::dam_break_2d;
@@ -527,8 +543,9 @@ mod tests {
 
     /// A list kept across steps (`neighbor_reuse`) still holds, after every step, every pair within
     /// the Laplacian radius at the particles' current positions (against a brute-force search),
-    /// and its inner list every pair within the number-density radius; it is searched less often
-    /// than the steps while the water starts to fall, and every step without the reuse.
+    /// and its inner list every pair within the number-density radius (dummies have no row); it is
+    /// searched less often than the steps while the water starts to fall, and every step without
+    /// the reuse.
     #[test]
     fn a_kept_neighbor_list_holds_every_pair_within_the_radii() {
         let l0 = 0.02;
@@ -544,6 +561,10 @@ mod tests {
                 let (re_l, re_n) = (sim.params.radii.laplacian_radius * l0, sim.params.radii.number_density_radius * l0);
                 for i in 0..p.len() {
                     let (full, inner) = (sim.neighbors.of(i), sim.neighbors.within(i, re_n));
+                    if !sim.particles.kind[i].needs_neighbors() {
+                        assert!(full.is_empty(), "dummy {i} has a row");
+                        continue;
+                    }
                     for j in (0..p.len()).filter(|&j| j != i) {
                         let r = sim.domain.displacement(&p[i], &p[j]).norm();
                         assert!(r > re_l || full.contains(&(j as u32)), "pair {i}-{j} at {r} missing (reuse {reuse})");

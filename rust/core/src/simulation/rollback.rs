@@ -2,6 +2,7 @@
 //! fails) leaves no trace.
 
 use super::Simulation;
+use super::phases::search_neighbors;
 use crate::pressure::solver::SolveStats;
 use nalgebra::SVector;
 
@@ -77,8 +78,8 @@ impl<const D: usize> Simulation<D> {
             if k.build_position.is_empty() {
                 self.build_position.clear();
             } else {
-                let (radius, inner) = self.list_radii();
-                self.neighbors.build_with_inner(&k.build_position, &self.domain, radius, inner, false);
+                let radii = self.list_radii();
+                search_neighbors(&mut self.neighbors, &k.build_position, &self.particles.kind, &self.domain, radii, false);
                 self.build_position.clone_from(&k.build_position);
             }
         }
