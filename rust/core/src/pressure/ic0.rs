@@ -161,11 +161,22 @@ impl<T: FactorValue> IncompleteCholesky<T> {
     /// MIC does with the fill-in). The factorisation costs about the square of the row length, so
     /// in 3-D this trades a few more iterations for a much cheaper factor.
     pub fn with_couplings(a: &SymmetricCsr, modification: f64, couplings: usize) -> Self {
-        let empty = |skip| Rows { ptr: Vec::new(), skip, idx: Vec::new(), val: Vec::new() };
-        let mut factor =
-            IncompleteCholesky { n: 0, inv_diag: Vec::new(), lower: empty(0), upper: empty(1), nnz: 0, scratch: Scratch::default() };
+        let mut factor = Self::empty();
         factor.refactor(a, modification, couplings);
         factor
+    }
+
+    /// The factor of no rows, whose storage a [`IncompleteCholesky::refactor`] fills.
+    pub fn empty() -> Self {
+        let empty = |skip| Rows { ptr: Vec::new(), skip, idx: Vec::new(), val: Vec::new() };
+        IncompleteCholesky { n: 0, inv_diag: Vec::new(), lower: empty(0), upper: empty(1), nnz: 0, scratch: Scratch::default() }
+    }
+
+    /// Takes the work arrays of `other`'s factorisation for this factor's next one (they hold
+    /// nothing between factorisations): two factors kept side by side then hold one set of them
+    /// (in 3-D about a sixth of a factor's memory). The factors themselves are unchanged.
+    pub fn take_scratch(&mut self, other: &mut Self) {
+        self.scratch = std::mem::take(&mut other.scratch);
     }
 
     /// [`IncompleteCholesky::with_couplings`] into this factor's storage: the same factor, without

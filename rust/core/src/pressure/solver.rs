@@ -718,6 +718,9 @@ pub fn solve_reusing(
                         // made in the spare's storage
                         let keep_old = reuse.is_some() && undo.armed && !undo.refactored && factor.is_some();
                         if keep_old {
+                            // the new factor in the spare's storage, with the old one's work arrays
+                            let old = factor.as_mut().expect("kept above");
+                            spare.get_or_insert_with(IncompleteCholesky::empty).take_scratch(old);
                             factor_into(spare, a, omega, couplings);
                             std::mem::swap(factor, spare);
                             std::mem::swap(&mut kept.particle_of, &mut kept.spare_particle_of);
