@@ -81,7 +81,7 @@ impl<const D: usize> Simulation<D> {
         let l0 = self.spacing;
         let t = Instant::now();
         let smoothing = self.effects.porous && self.params.porous.porosity_smoothing;
-        if (self.effects.viscosity || smoothing) && !self.neighbors_valid() {
+        if (self.effects.viscosity || smoothing) && !self.neighbors_valid(parallel) {
             self.build_neighbors(parallel);
             self.counters.extra_neighbor_searches += 1;
         }
@@ -89,7 +89,7 @@ impl<const D: usize> Simulation<D> {
         let t = Instant::now();
         if self.effects.porous {
             let t = Instant::now();
-            self.track_drift();
+            self.track_drift(parallel);
             let porous = &mut self.porous;
             assign_media(&self.particles.position, &porous.zones, &mut self.particles.medium);
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
@@ -167,7 +167,7 @@ impl<const D: usize> Simulation<D> {
     /// holds every pair (a particle moved more than half the skin since it was built).
     fn find_neighbors(&mut self, parallel: bool) {
         let t = Instant::now();
-        let drift2 = self.largest_drift_squared();
+        let drift2 = self.largest_drift_squared(parallel);
         if self.params.parallel.neighbor_reuse && self.within_skin(drift2) {
             self.set_drift(drift2); // the kept list's inner list serves the radii it still holds
         } else {
@@ -212,7 +212,7 @@ impl<const D: usize> Simulation<D> {
     /// pressure with `n* < β n0` get `p = 0`.
     fn number_density_and_free_surface(&mut self, parallel: bool) {
         let t = Instant::now();
-        self.track_drift(); // the collision moved particles
+        self.track_drift(parallel); // the collision moved particles
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         stencil.number_density(&self.kernel_density, &mut self.buffers.number_density);
         if self.effects.free_surface {
@@ -323,7 +323,7 @@ impl<const D: usize> Simulation<D> {
     fn correct(&mut self, parallel: bool) {
         let dt = self.params.time.dt;
         let rho = self.params.fluid.density;
-        self.track_drift();
+        self.track_drift(parallel);
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         let work = &mut self.buffers.work;
         self.pressure_model.pressure_gradient(&stencil, &self.kernel_density, &self.particles.pressure, work);
@@ -347,7 +347,7 @@ impl<const D: usize> Simulation<D> {
         if alpha == 0.0 {
             return;
         }
-        self.track_drift(); // the correction moved particles
+        self.track_drift(parallel); // the correction moved particles
         let (dt, l0) = (self.params.time.dt, self.spacing);
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         let work = &mut self.buffers.work;
@@ -371,7 +371,7 @@ impl<const D: usize> Simulation<D> {
             return;
         }
         let t = Instant::now();
-        self.track_drift(); // the correction moved particles
+        self.track_drift(parallel); // the correction moved particles
         let b = &mut self.buffers;
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         // particles within NEAR_SURFACE_RADIUS of the free surface are not shifted (screened by
@@ -441,8 +441,8 @@ impl<const D: usize> Simulation<D> {
 
     /// Whether the neighbour list still holds every pair within the effective radii: true while no
     /// particle moved more than half the skin since it was built.
-    fn neighbors_valid(&self) -> bool {
-        self.within_skin(self.largest_drift_squared())
+    fn neighbors_valid(&self, parallel: bool) -> bool {
+        self.within_skin(self.largest_drift_squared(parallel))
     }
 
     /// Whether a largest squared displacement since the search ([`Simulation::largest_drift_squared`])
@@ -452,14 +452,20 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// The largest squared displacement of any particle since the neighbour list was built (walls
-    /// do not move), or None where the particles are no longer those it was built for. One pass
-    /// serves both the list's validity and its inner list's reach.
-    fn largest_drift_squared(&self) -> Option<f64> {
+    /// do not move), or None where the particles are no longer
+    /// those it was built for. One pass serves both the list's validity and its inner list's
+    /// reach; on the pool when `parallel` (a largest value is the same in any order).
+    fn largest_drift_squared(&self, parallel: bool) -> Option<f64> {
         let p = &self.particles;
         (self.build_position.len() == p.len()).then(|| {
             // the largest, or NaN if any is (a NaN position is no valid list)
             let largest = |m: f64, d: f64| if m.is_nan() || d <= m { m } else { d };
-            (0..p.len()).map(|i| self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared()).fold(0.0, largest)
+            let drift2 = |i: usize| self.domain.displacement(&self.build_position[i], &p.position[i]).norm_squared();
+            if parallel {
+                (0..p.len()).into_par_iter().map(drift2).reduce(|| 0.0, largest)
+            } else {
+                (0..p.len()).map(drift2).fold(0.0, largest)
+            }
         })
     }
 
@@ -484,8 +490,8 @@ impl<const D: usize> Simulation<D> {
     /// Tells the neighbour list how far particles moved since it was built (the largest
     /// displacement of any particle), so that its inner list serves only the radii it still
     /// holds every pair of ([`crate::neighbors::NeighborList::set_inner_drift`]).
-    fn track_drift(&mut self) {
-        self.set_drift(self.largest_drift_squared());
+    fn track_drift(&mut self, parallel: bool) {
+        self.set_drift(self.largest_drift_squared(parallel));
     }
 
     /// [`Simulation::track_drift`] with the largest squared displacement known.
@@ -556,7 +562,7 @@ mod tests {
             let mut sim = Simulation::new(dam_break_2d(l0, 4), params).unwrap();
             for _ in 0..steps {
                 sim.step().unwrap();
-                sim.track_drift();
+                sim.track_drift(false);
                 let p = &sim.particles.position;
                 let (re_l, re_n) = (sim.params.radii.laplacian_radius * l0, sim.params.radii.number_density_radius * l0);
                 for i in 0..p.len() {
