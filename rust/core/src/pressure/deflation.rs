@@ -18,6 +18,7 @@
 
 use super::matrix::SymmetricCsr;
 use crate::error::SolverError;
+use crate::operators::append_on_threads;
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
 use faer::sparse::SparseColMatRef;
@@ -26,6 +27,7 @@ use faer::sparse::linalg::cholesky::{
     CholeskySymbolicParams, LltRef, SymbolicCholesky, SymbolicCholeskyRaw, SymmetricOrdering, factorize_symbolic_cholesky,
 };
 use faer::{Conj, MatMut, Par, Side};
+use rayon::prelude::*;
 
 const UNASSIGNED: u32 = u32::MAX;
 /// Width of the fixed-width rows of `A Z` (see `Deflation::ell_idx`).
@@ -77,6 +79,8 @@ pub struct Deflation {
     owner: Vec<u32>,
     member_ptr: Vec<usize>,
     touched: Vec<usize>,
+    /// The chunks of `A Z`'s rows built on the threads ([`Deflation::rebuild_on`]).
+    az_chunks: Vec<AzChunk>,
 }
 
 impl Deflation {
@@ -87,8 +91,15 @@ impl Deflation {
 
     /// Aggregates the unknowns of `a`, builds `A Z` and `E = Zᵀ A Z` and factors `E`.
     pub fn rebuild(&mut self, a: &SymmetricCsr) -> Result<(), SolverError> {
+        self.rebuild_on(a, false)
+    }
+
+    /// [`Deflation::rebuild`], with the rows of `A Z` built on the threads of the caller's pool
+    /// when `parallel` and `a` has at least [`PARALLEL_AZ_ROWS`] rows: the same coarse space, bit
+    /// for bit (each row of `A Z` depends only on `a` and the aggregates).
+    pub fn rebuild_on(&mut self, a: &SymmetricCsr, parallel: bool) -> Result<(), SolverError> {
         self.aggregate_unknowns(a);
-        self.build_coarse_matrix(a);
+        self.build_coarse_matrix(a, parallel && a.nrows() >= PARALLEL_AZ_ROWS);
         self.factor_coarse_matrix()
     }
 
@@ -136,8 +147,9 @@ impl Deflation {
         self.coarse_n = m as usize;
     }
 
-    /// `A Z` by rows, then the lower triangle of `E = Zᵀ (A Z)` by columns.
-    fn build_coarse_matrix(&mut self, a: &SymmetricCsr) {
+    /// `A Z` by rows (on the threads when `parallel`), then the lower triangle of `E = Zᵀ (A Z)`
+    /// by columns.
+    fn build_coarse_matrix(&mut self, a: &SymmetricCsr, parallel: bool) {
         let (n, m) = (a.nrows(), self.coarse_n);
         // `slot[k]`: where aggregate k sits in the row being built (`owner[k]` = that row)
         let mut slot = std::mem::take(&mut self.slot);
@@ -153,34 +165,38 @@ impl Deflation {
         az_val.clear();
         az_ptr.push(0);
         let aggregate = &self.aggregate;
-        // Branch-free: each entry adds to its aggregate's slot in row i, a new slot (at `len`,
-        // zeroed beforehand) when the aggregate is not in the row yet. The aggregates of a row
-        // change every few entries, in no pattern a branch predictor learns.
-        az_idx.reserve(a.nnz());
-        az_val.reserve(a.nnz());
-        let (idx_buf, val_buf) = (az_idx.spare_capacity_mut(), az_val.spare_capacity_mut());
-        let mut len = 0usize;
-        for i in 0..n {
-            let (cols, vals) = a.row(i);
-            for (&j, &v) in cols.iter().zip(vals) {
-                let k = aggregate[j as usize] as usize;
-                let fresh = owner[k] != i as u32;
-                let pos = if fresh { len } else { slot[k] as usize };
-                owner[k] = i as u32;
-                slot[k] = pos as u32;
-                val_buf[len].write(0.0);
-                // SAFETY: slots up to `len` are written (earlier entries, and the line above)
-                let current = unsafe { val_buf[pos].assume_init() };
-                val_buf[pos].write(current + v);
-                idx_buf[pos].write(k as u32);
-                len += fresh as usize;
+        if parallel {
+            let mut chunks = std::mem::take(&mut self.az_chunks);
+            let per = n.div_ceil(rayon::current_num_threads() * 4).max(PARALLEL_AZ_ROWS / 8);
+            chunks.resize_with(n.div_ceil(per), AzChunk::default);
+            chunks.par_iter_mut().enumerate().for_each(|(c, chunk)| {
+                let AzChunk { slot, owner, idx, val, ends } = chunk;
+                slot.clear();
+                slot.resize(m, 0);
+                owner.clear();
+                owner.resize(m, UNASSIGNED);
+                idx.clear();
+                val.clear();
+                ends.clear();
+                for i in c * per..((c + 1) * per).min(n) {
+                    append_az_row(a, aggregate, i, slot, owner, idx, val);
+                    ends.push(idx.len());
+                }
+            });
+            for chunk in &chunks {
+                let start = *az_ptr.last().expect("starts at 0");
+                az_ptr.extend(chunk.ends.iter().map(|e| start + e));
             }
-            az_ptr.push(len);
-        }
-        // SAFETY: the first `len` slots of both were written (len ≤ nnz ≤ capacity)
-        unsafe {
-            az_idx.set_len(len);
-            az_val.set_len(len);
+            append_on_threads(&mut az_idx, &chunks.iter().map(|c| &c.idx[..]).collect::<Vec<_>>());
+            append_on_threads(&mut az_val, &chunks.iter().map(|c| &c.val[..]).collect::<Vec<_>>());
+            self.az_chunks = chunks;
+        } else {
+            az_idx.reserve(a.nnz());
+            az_val.reserve(a.nnz());
+            for i in 0..n {
+                append_az_row(a, aggregate, i, &mut slot, &mut owner, &mut az_idx, &mut az_val);
+                az_ptr.push(az_idx.len());
+            }
         }
         (self.az_ptr, self.az_idx, self.az_val) = (az_ptr, az_idx, az_val);
         // members of each aggregate (counting sort)
@@ -350,6 +366,62 @@ impl Deflation {
     }
 }
 
+/// Fewest unknowns from which [`Deflation::rebuild_on`] builds `A Z`'s rows on the threads.
+pub const PARALLEL_AZ_ROWS: usize = 8192;
+
+/// One chunk of `A Z`'s rows built on a thread: its own aggregate slots, and its rows' entries.
+#[derive(Debug, Clone, Default)]
+struct AzChunk {
+    slot: Vec<u32>,
+    owner: Vec<u32>,
+    idx: Vec<u32>,
+    val: Vec<f64>,
+    ends: Vec<usize>,
+}
+
+/// Appends row `i` of `A Z` to `idx`/`val`: `(k, Σ_{j ∈ k} a_ij)` for the aggregates `k` its
+/// couplings reach, in the order they are first reached. `slot`/`owner` (one entry per
+/// aggregate, `owner` never `i` on entry) say where each aggregate sits in the row.
+///
+/// Branch-free: each entry adds to its aggregate's slot, a new slot (at the row's end, zeroed
+/// beforehand) when the aggregate is not in the row yet. The aggregates of a row change every few
+/// entries, in no pattern a branch predictor learns.
+#[inline]
+fn append_az_row(
+    a: &SymmetricCsr,
+    aggregate: &[u32],
+    i: usize,
+    slot: &mut [u32],
+    owner: &mut [u32],
+    idx: &mut Vec<u32>,
+    val: &mut Vec<f64>,
+) {
+    let (cols, vals) = a.row(i);
+    idx.reserve(cols.len());
+    val.reserve(cols.len());
+    let mut len = idx.len();
+    let (idx_buf, val_buf) = (idx.spare_capacity_mut(), val.spare_capacity_mut());
+    let base = len;
+    for (&j, &v) in cols.iter().zip(vals) {
+        let k = aggregate[j as usize] as usize;
+        let fresh = owner[k] != i as u32;
+        let pos = if fresh { len } else { slot[k] as usize };
+        owner[k] = i as u32;
+        slot[k] = pos as u32;
+        val_buf[len - base].write(0.0);
+        // SAFETY: slots up to `len` are written (earlier entries of this row, and the line above)
+        let current = unsafe { val_buf[pos - base].assume_init() };
+        val_buf[pos - base].write(current + v);
+        idx_buf[pos - base].write(k as u32);
+        len += fresh as usize;
+    }
+    // SAFETY: the row's first `len - base` slots of both were written (at most cols.len(), reserved)
+    unsafe {
+        idx.set_len(len);
+        val.set_len(len);
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -365,6 +437,32 @@ mod tests {
         assert!(d.aggregates().iter().all(|&k| (k as usize) < d.coarse_size()));
         // aggregates are contiguous here and each unknown is coupled to its aggregate's founder
         assert!(d.aggregates().windows(2).all(|w| w[1] == w[0] || w[1] == w[0] + 1));
+    }
+
+    /// `A Z` built on the threads is the sequential one bit for bit, and so is everything built
+    /// from it (2-D dam break's pressure matrix, pools of 1–3 threads, chunks smaller than the
+    /// rows so that there are several).
+    #[test]
+    fn the_coarse_space_built_on_the_threads_is_the_sequential_one() {
+        let eq = crate::pressure::examples::first_step(&crate::scene::examples::dam_break_2d(0.0025, 4), 0.45e-9);
+        let a = &eq.matrix;
+        assert!(a.nrows() > PARALLEL_AZ_ROWS / 8 * 4, "{} rows: too few for several chunks", a.nrows());
+        let mut sequential = Deflation::default();
+        sequential.rebuild_on(a, false).unwrap();
+        for threads in 1..=3 {
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let mut d = Deflation::default();
+            pool.install(|| {
+                d.aggregate_unknowns(a);
+                d.build_coarse_matrix(a, true);
+                d.factor_coarse_matrix()
+            })
+            .unwrap();
+            assert_eq!((&d.az_ptr, &d.az_idx, &d.az_val), (&sequential.az_ptr, &sequential.az_idx, &sequential.az_val), "{threads}");
+            assert_eq!((&d.e_ptr, &d.e_idx, &d.e_val), (&sequential.e_ptr, &sequential.e_idx, &sequential.e_val), "{threads}");
+            assert_eq!((&d.ell_idx, &d.ell_val, &d.overflow), (&sequential.ell_idx, &sequential.ell_val, &sequential.overflow));
+            assert_eq!(d.factor, sequential.factor, "{threads} threads: the coarse factor");
+        }
     }
 
     #[test]

@@ -663,7 +663,7 @@ pub fn solve_reusing(
         if options.kernel == CgKernel::Faer {
             return Err(SolverError::TwoLevelNeedsFusedKernel);
         }
-        workspace.deflation.rebuild(a)?;
+        workspace.deflation.rebuild_on(a, parallel)?;
     }
     let result = match (options.kernel, preconditioner) {
         (CgKernel::Faer, Preconditioner::Jacobi) => run(Jacobi(a.diagonal().iter().map(|d| 1.0 / d).collect()), op, x, b, params),
