@@ -120,26 +120,34 @@ impl SymmetricCsr {
     pub fn multiply(&self, x: &[f64], y: &mut [f64], parallel: bool) {
         assert_eq!(x.len(), self.n);
         assert_eq!(y.len(), self.n);
-        const CHUNK: usize = 4096;
-        if parallel && self.n >= 4 * CHUNK {
-            y.par_chunks_mut(CHUNK).enumerate().for_each(|(c, ys)| self.multiply_rows(c * CHUNK, x, ys));
+        if parallel && self.n >= PARALLEL_PRODUCT_ROWS {
+            self.multiply_on_threads(x, y);
         } else {
             self.multiply_rows(0, x, y);
         }
     }
 
-    /// `y = A x` and returns `xᵀ A x`: the product of a CG iteration and its dot product in one
-    /// pass. The dot product is summed per chunk of rows, the chunks' sums in order, so it is the
-    /// same with and without `parallel`.
+    /// `y = A x` on the threads of the caller's pool, in pieces of rows a few per thread (each row
+    /// is computed alone, so any cut gives the same `y`): pieces of fixed length left one thread
+    /// with 3 of 5 (3-D, 20k rows) or 4 of 7 (2-D, 27k).
+    fn multiply_on_threads(&self, x: &[f64], y: &mut [f64]) {
+        let piece = self.n.div_ceil(4 * rayon::current_num_threads()).max(1024);
+        y.par_chunks_mut(piece).enumerate().for_each(|(c, ys)| self.multiply_rows(c * piece, x, ys));
+    }
+
+    /// `y = A x` and returns `xᵀ A x`: the product of a CG iteration and its dot product. The dot
+    /// product is summed per chunk of [`DOT_CHUNK`] rows, the chunks' sums in order, so it is the
+    /// same with and without `parallel`: on one thread in the product's pass, on the threads in a
+    /// pass of its own after the product (the same sums in the same order).
     pub fn multiply_dot(&self, x: &[f64], y: &mut [f64], parallel: bool) -> f64 {
         assert_eq!(x.len(), self.n);
         assert_eq!(y.len(), self.n);
-        const CHUNK: usize = 4096;
-        if parallel && self.n >= 4 * CHUNK {
-            let partial: Vec<f64> = y.par_chunks_mut(CHUNK).enumerate().map(|(c, ys)| self.multiply_rows_dot(c * CHUNK, x, ys)).collect();
+        if parallel && self.n >= PARALLEL_PRODUCT_ROWS {
+            self.multiply_on_threads(x, y);
+            let partial: Vec<f64> = y.par_chunks(DOT_CHUNK).zip(x.par_chunks(DOT_CHUNK)).map(|(ys, xs)| rows_dot(xs, ys)).collect();
             partial.iter().sum()
         } else {
-            y.chunks_mut(CHUNK).enumerate().map(|(c, ys)| self.multiply_rows_dot(c * CHUNK, x, ys)).sum()
+            y.chunks_mut(DOT_CHUNK).enumerate().map(|(c, ys)| self.multiply_rows_dot(c * DOT_CHUNK, x, ys)).sum()
         }
     }
 
@@ -187,6 +195,29 @@ impl SymmetricCsr {
             *yk = unsafe { sparse_dot(self.col_idx.get_unchecked(start..end), self.values.get_unchecked(start..end), x) };
         }
     }
+}
+
+/// Rows per partial sum of [`SymmetricCsr::multiply_dot`]'s dot product.
+const DOT_CHUNK: usize = 4096;
+/// Fewest rows from which a product asked to run in parallel does.
+const PARALLEL_PRODUCT_ROWS: usize = 4 * DOT_CHUNK;
+
+/// `Σ_k x_k y_k` over one chunk of rows, summed as `multiply_rows_dot` sums it in the product's
+/// pass (two running sums by the parity of the row with AVX2, one without), so bit for bit.
+fn rows_dot(x: &[f64], y: &[f64]) -> f64 {
+    #[cfg(target_arch = "x86_64")]
+    if simd::has_avx2() {
+        let (mut d0, mut d1) = (0.0, 0.0);
+        for (k, (&v, &o)) in y.iter().zip(x).enumerate() {
+            if k % 2 == 0 {
+                d0 += v * o;
+            } else {
+                d1 += v * o;
+            }
+        }
+        return d0 + d1;
+    }
+    y.iter().zip(x).fold(0.0, |dot, (&v, &o)| dot + v * o)
 }
 
 /// AVX2 kernels (4-wide gathers), chosen at run time.
@@ -415,6 +446,31 @@ mod tests {
                 assert!((y[i] - expected[i]).abs() < 1e-14, "{n} {i}");
             }
             assert_eq!(a.diagonal()[n - 1], 2.0 + (n - 1) as f64 * 0.01);
+        }
+    }
+
+    /// The products on the threads are the sequential ones bit for bit, the dot product of
+    /// `multiply_dot` included (sizes that are and are not multiples of the dot's chunk, pools of
+    /// 1–3 threads).
+    #[test]
+    fn products_on_the_threads_are_the_sequential_ones() {
+        for n in [PARALLEL_PRODUCT_ROWS, 5 * DOT_CHUNK + 1234] {
+            let a = tridiagonal(n);
+            let x: Vec<f64> = (0..n).map(|i| (i as f64 * 0.7).sin() * (1.0 + i as f64 * 1e-3)).collect();
+            let (mut y, mut yd) = (vec![0.0; n], vec![0.0; n]);
+            a.multiply(&x, &mut y, false);
+            let dot = a.multiply_dot(&x, &mut yd, false);
+            assert_eq!(y, yd);
+            for threads in 1..=3 {
+                let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+                let (mut y2, mut yd2) = (vec![0.0; n], vec![0.0; n]);
+                let dot2 = pool.install(|| {
+                    a.multiply(&x, &mut y2, true);
+                    a.multiply_dot(&x, &mut yd2, true)
+                });
+                assert_eq!((&y2, &yd2), (&y, &y), "{n} rows, {threads} threads");
+                assert_eq!(dot2.to_bits(), dot.to_bits(), "{n} rows, {threads} threads: {dot2} against {dot}");
+            }
         }
     }
 
