@@ -7,6 +7,8 @@
 use crate::kernel::KernelConstants;
 use crate::operators::{Stencil, for_each_particle};
 use nalgebra::SVector;
+use rayon::prelude::*;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// The largest shift in one step, in particle spacings: `|δr_i| ≤ MAX_SHIFT · l0`.
 pub const MAX_SHIFT: f64 = 0.1;
@@ -24,6 +26,29 @@ pub const MAX_SHIFT: f64 = 0.1;
 /// and searched every step; a list reaching 3.5 l0 (all pairs of the mask) gave the same again
 /// and cost MPS-Basic's dam break 5 % of its wall time.
 pub const NEAR_SURFACE_RADIUS: f64 = 3.3;
+
+/// The mask of the particles not to shift: on the free surface (`on_surface`), or within
+/// `radius` of a surface particle, screened by distance (the same particles from a list kept
+/// across steps as from a fresh one): each surface particle marks the particles of its row, on
+/// the threads when `stencil.parallel` (a mark is only ever set, so the mask is the same in any
+/// order).
+pub fn near_surface<const D: usize>(stencil: &Stencil<'_, D>, on_surface: &[bool], radius: f64, out: &mut Vec<bool>) {
+    out.clear();
+    out.extend_from_slice(on_surface);
+    if stencil.parallel {
+        // SAFETY: `AtomicBool` has the size, alignment and bit validity of `bool`, and `out` is
+        // borrowed mutably for as long as the atomic view lives
+        let mask: &[AtomicBool] = unsafe { &*(out.as_mut_slice() as *mut [bool] as *const [AtomicBool]) };
+        (0..on_surface.len()).into_par_iter().filter(|&i| on_surface[i]).for_each(|i| {
+            stencil.for_neighbors(i, radius, |j, _, _| mask[j].store(true, Ordering::Relaxed));
+        });
+    } else {
+        let mask = out.as_mut_slice();
+        for i in (0..on_surface.len()).filter(|&i| on_surface[i]) {
+            stencil.for_neighbors(i, radius, |j, _, _| mask[j] = true);
+        }
+    }
+}
 
 /// Shift of each fluid particle, Fickian with the diffusion coefficient of Lind et al. (2012),
 /// `D_i = A l0 |u_i| Δt`: `δr_i = −D_i ∇C_i`, with the concentration gradient in the MPS gradient
@@ -91,6 +116,34 @@ mod tests {
     /// vanishes, so no particle is shifted, however fast it moves. The pair terms cancel only to
     /// rounding (the lattice's coordinates are not exact in binary): the bound 1e-12 l0 is ten
     /// orders of magnitude below the shift of one neighbour moved by 0.05 l0 (next test).
+    /// The mask made on the threads is the one-thread mask: a dam break, with a free surface and
+    /// walls, the dummies without rows as in a step.
+    #[test]
+    fn the_near_surface_mask_is_the_same_on_the_threads() {
+        use crate::boundaries::free_surface::detect_free_surface;
+        use crate::scene::examples::dam_break_2d;
+        let l0 = 0.01;
+        let scene = dam_break_2d(l0, 4);
+        let p = &scene.particles;
+        let mut list = NeighborList::default();
+        list.build_with_inner(&p.position, &scene.domain, 3.3 * l0, Some(2.3 * l0), &|i| p.kind[i].needs_neighbors(), false);
+        let kernel = KernelConstants::from_lattice(2, l0, 2.1 * l0);
+        let sequential = Stencil { positions: &p.position, kinds: &p.kind, domain: &scene.domain, neighbors: &list, parallel: false };
+        let mut n = vec![0.0; p.len()];
+        sequential.number_density(&kernel, &mut n);
+        let mut on_surface = vec![false; p.len()];
+        detect_free_surface(&n, &p.kind, 0.97, kernel.n0, &mut on_surface);
+        assert!(on_surface.iter().filter(|&&s| s).count() > 20, "a free surface");
+        let (mut one, mut threads) = (Vec::new(), Vec::new());
+        near_surface(&sequential, &on_surface, NEAR_SURFACE_RADIUS * l0, &mut one);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        pool.install(|| near_surface(&Stencil { parallel: true, ..sequential }, &on_surface, NEAR_SURFACE_RADIUS * l0, &mut threads));
+        let water: Vec<usize> = (0..p.len()).filter(|&i| p.kind[i].moves()).collect();
+        let marked = water.iter().filter(|&&i| one[i]).count();
+        assert!(marked > 2 * on_surface.iter().filter(|&&s| s).count() / 3 && marked < water.len(), "{marked} of {}", water.len());
+        assert_eq!(one, threads, "the masks differ");
+    }
+
     #[test]
     fn a_full_lattice_is_not_shifted() {
         let n = 12;

@@ -13,7 +13,7 @@ use crate::domain::Domain;
 use crate::effects::collision::velocity_after_collision;
 use crate::effects::dynamic_stabilisation::dynamic_stabilisation_velocity;
 use crate::effects::porous::{assign_media, temporary_velocity};
-use crate::effects::shifting::{MAX_SHIFT, NEAR_SURFACE_RADIUS, shift};
+use crate::effects::shifting::{MAX_SHIFT, NEAR_SURFACE_RADIUS, near_surface, shift};
 use crate::effects::viscous_acceleration;
 use crate::error::Cause;
 use crate::health;
@@ -374,15 +374,8 @@ impl<const D: usize> Simulation<D> {
         self.track_drift(parallel); // the correction moved particles
         let b = &mut self.buffers;
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
-        // particles within NEAR_SURFACE_RADIUS of the free surface are not shifted (screened by
-        // distance: the same particles from a list kept across steps as from a fresh one)
-        b.near_surface.clone_from(&b.on_surface);
-        let re = NEAR_SURFACE_RADIUS * self.spacing;
-        for i in 0..b.on_surface.len() {
-            if b.on_surface[i] {
-                stencil.for_neighbors(i, re, |j, _, _| b.near_surface[j] = true);
-            }
-        }
+        // particles within NEAR_SURFACE_RADIUS of the free surface are not shifted
+        near_surface(&stencil, &b.on_surface, NEAR_SURFACE_RADIUS * self.spacing, &mut b.near_surface);
         let (dt, l0) = (self.params.time.dt, self.spacing);
         shift(
             &stencil,
