@@ -32,7 +32,7 @@ CASES = {
 # sim.parameters as the build before the schema (commit 2932662) returned them, key order included
 # (since: the standard scheme's cg_tolerance 1e-6, its presets' 1e-8; factor_reuse 4 in the
 # standard scheme, 1 in MPS-Basic's and the paper's; neighbor_reuse on in the standard scheme, off
-# in the presets)
+# in the presets; viscosity_radius, the viscous term's own radius, the Laplacian's before)
 EXPECTED = {
     (2, "standard"): {
         "dt": 0.001,
@@ -42,6 +42,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -84,6 +85,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -125,6 +127,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 2.1,
+        "viscosity_radius": 2.1,
         "surface_threshold": 0.97,
         "relaxation": 1.0,
         "compressibility": 0.0,
@@ -162,6 +165,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -204,6 +208,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -246,6 +251,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -288,6 +294,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 2.1,
+        "viscosity_radius": 2.1,
         "surface_threshold": 0.97,
         "relaxation": 1.0,
         "compressibility": 0.0,
@@ -326,6 +333,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -369,6 +377,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 3.1,
+        "viscosity_radius": 3.1,
         "surface_threshold": 0.97,
         "relaxation": 0.2,
         "compressibility": 4.5e-10,
@@ -407,6 +416,7 @@ EXPECTED = {
         "body_force": [0.0, 0.0],
         "number_density_radius": 2.1,
         "laplacian_radius": 2.1,
+        "viscosity_radius": 2.1,
         "surface_threshold": 0.97,
         "relaxation": 1.0,
         "compressibility": 0.0,
@@ -465,7 +475,7 @@ def test_parameters_are_what_they_were_before_the_schema(dim, case):
 
 def test_the_schema_lists_every_option_the_simulation_accepts():
     names = [o["name"] for o in SCHEMA]
-    assert len(names) == len(set(names)) == 42
+    assert len(names) == len(set(names)) == 43
     with pytest.raises(mf.InvalidParameterError) as err:
         mf.Simulation(scene(2), dt=1e-3, no_such_option=1)
     assert err.value.allowed == "one of " + ", ".join(names)

@@ -11,9 +11,10 @@ def profiles():
     """Velocity profiles at the times tabulated in the reference file, and at t = 1 s (steady:
     the slowest mode has decayed to e^(-π² ν t / L²) = 5e-5 of its start)."""
     data = read_csv("morris1997_poiseuille_startup_analytic.csv")
-    # r_e = 2.1 l0 (the paper's radius) for the Laplacian: with zero-velocity walls the dummy layers
-    # within 3.1 l0 drag the flow (4 % error at steady state, see README)
-    sim = mf.cases.poiseuille(laplacian_radius=2.1)
+    # the viscous term at r_e = 2.1 l0 (the paper's radius; the pressure equation's at the default
+    # 3.1 l0): with zero-velocity walls the dummy layers within 3.1 l0 drag the flow (4.2 % error
+    # at steady state, docs/validation.md)
+    sim = mf.cases.poiseuille(viscosity_radius=2.1)
     out = {}
     for t in (0.0225, 0.045, 0.1125, 0.225, 1.0):
         sim.run(until=t)

@@ -69,7 +69,7 @@ def test_brinkman_forchheimer_channel_profile():
     i, nu, width = 5e-4, 1e-6, 1e-3
     sol = brinkman_forchheimer(medium, i, nu, width)
     # r_e = 2.1 l0 for the Laplacian, as in the Poiseuille test (zero-velocity dummy layers)
-    sim = mf.cases.brinkman_channel(medium, i, viscosity=nu, width=width, laplacian_radius=2.1)
+    sim = mf.cases.brinkman_channel(medium, i, viscosity=nu, width=width, laplacian_radius=2.1, viscosity_radius=2.1)
     sim.run(until=0.5)  # > 10 relaxation times and > 5 viscous times δ²/ν_E
     z, u = sim.velocity_profile(x=8 * sim.spacing, width=16.5 * sim.spacing)
     exact = sol.sol(z)[0]

@@ -26,7 +26,17 @@ def test_ladders_cover_the_knobs():
     quick = study.ladder(quick=True)
     full = study.ladder(quick=False)
     knobs = {r["knob"] for r in full}
-    assert {"spacing", "dt", "courant", "cg_tolerance", "preconditioner", "laplacian_radius", "source_term", "dim"} <= knobs
+    assert {
+        "spacing",
+        "dt",
+        "courant",
+        "cg_tolerance",
+        "preconditioner",
+        "laplacian_radius",
+        "viscosity_radius",
+        "source_term",
+        "dim",
+    } <= knobs
     assert "dim" not in {r["knob"] for r in quick}  # 3-D only in the full study
     assert len(quick) < len(full)
     for case in study.CASES:

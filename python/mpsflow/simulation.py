@@ -58,7 +58,8 @@ class Simulation:
             al. 2012), which quiets a tank at rest, and in porous scenes the pressure equation in
             divergence form (``porous_pressure="harmonic"``).
         ``density`` [kg/m³], ``viscosity`` [m²/s], ``gravity``, ``body_force`` [m/s², vectors]
-        ``number_density_radius``, ``laplacian_radius`` [spacings]
+        ``number_density_radius``, ``laplacian_radius`` (the pressure equation's),
+        ``viscosity_radius`` (the viscous term's) [spacings]
         ``surface_threshold`` (β), ``relaxation``, ``compressibility`` [1/Pa]
         ``source_term`` ("number_density" | "mixed" | "ecs"), ``mixed_source_weight``; "ecs" is the
         velocity divergence with the error-compensating source of Khayyer & Gotoh (2011)

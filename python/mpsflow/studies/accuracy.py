@@ -70,7 +70,7 @@ METRICS = {
 
 ENGINE_DEFAULTS: dict[str, Any] = {
     name: next(o["default"] for o in option_schema(2) if o["name"] == name)
-    for name in ("cg_tolerance", "factor_reuse", "neighbor_reuse", "preconditioner", "laplacian_radius", "source_term")
+    for name in ("cg_tolerance", "factor_reuse", "neighbor_reuse", "preconditioner", "laplacian_radius", "viscosity_radius", "source_term")
 }
 """The Simulation defaults (formulation "standard", from the engine's option schema) of the knobs the study turns."""
 
@@ -83,10 +83,10 @@ DEFAULTS: dict[str, dict[str, Any]] = {
     "dam_break": {"spacing": 0.01, "courant": 0.2, **ENGINE_DEFAULTS},
     "seepage": {"spacing": 0.01, "dim": 2, **ENGINE_DEFAULTS},
 }
-# the base of the ladders where it differs from the defaults: Poiseuille with the Laplacian radius
-# its validation uses (2.1 l0; the default 3.1 l0 is one point of the radius ladder)
+# the base of the ladders where it differs from the defaults: Poiseuille with the viscous term's
+# radius its validation uses (2.1 l0; the default 3.1 l0 is one point of that ladder)
 BASE: dict[str, dict[str, Any]] = {
-    "poiseuille": {**DEFAULTS["poiseuille"], "laplacian_radius": 2.1},
+    "poiseuille": {**DEFAULTS["poiseuille"], "viscosity_radius": 2.1},
 }
 
 KNOB_LABELS = {
@@ -97,7 +97,8 @@ KNOB_LABELS = {
     "factor_reuse": "solves per MIC(0) factorisation",
     "neighbor_reuse": "neighbour list kept across steps",
     "preconditioner": "preconditioner",
-    "laplacian_radius": "Laplacian radius [l0]",
+    "laplacian_radius": "pressure equation's Laplacian radius [l0]",
+    "viscosity_radius": "viscous term's Laplacian radius [l0]",
     "source_term": "PPE source",
     "dim": "dimension",
 }
@@ -124,6 +125,7 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
 
     add("poiseuille", "spacing", (1e-4, 5e-5, 2.5e-5) if quick else (1e-4, 5e-5, 2.5e-5, 1.25e-5), pois_dt)
     add("poiseuille", "laplacian_radius", (2.1, 3.1))
+    add("poiseuille", "viscosity_radius", (2.1, 3.1))
     add("poiseuille", "dt", (1e-3, 5e-4, 2.5e-4) if quick else (1e-3, 5e-4, 2.5e-4, 1.25e-4))
     # the CG tolerance in every case: what the iterations buy (issue 17's first lever)
     tolerances = (1e-4, 1e-6, 1e-8) if quick else (1e-3, 1e-4, 1e-5, 1e-6, 1e-8, 1e-10)
@@ -144,6 +146,7 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     add("hydrostatic_tank", "cg_tolerance", (1e-3, *tolerances) if quick else tolerances)
     add("hydrostatic_tank", "preconditioner", ("jacobi", "ic0", "mic0", "two_level"))
     add("hydrostatic_tank", "laplacian_radius", (2.1, 3.1))
+    add("hydrostatic_tank", "viscosity_radius", (2.1, 3.1))
     if not quick:
         add("hydrostatic_tank", "dt", (2e-3, 1e-3, 5e-4))
     # dam break
@@ -152,6 +155,7 @@ def ladder(quick: bool = False) -> list[dict[str, Any]]:
     add("dam_break", "cg_tolerance", (1e-3, *tolerances) if quick else tolerances)
     add("dam_break", "preconditioner", ("jacobi", "ic0", "mic0", "two_level"))
     add("dam_break", "laplacian_radius", (2.1, 3.1))
+    add("dam_break", "viscosity_radius", (2.1, 3.1))
     add("dam_break", "source_term", ("number_density", "mixed"))
     # seepage box
     add("seepage", "spacing", (0.02, 0.01) if quick else (0.02, 0.01, 0.005))
@@ -169,7 +173,7 @@ def _key(case: str, settings: dict[str, Any]) -> str:
 
 
 def _options(settings: dict[str, Any]) -> dict[str, Any]:
-    keys = ("cg_tolerance", "factor_reuse", "neighbor_reuse", "preconditioner", "laplacian_radius", "source_term")
+    keys = ("cg_tolerance", "factor_reuse", "neighbor_reuse", "preconditioner", "laplacian_radius", "viscosity_radius", "source_term")
     return {k: settings[k] for k in keys if k in settings}
 
 
@@ -355,6 +359,7 @@ _LABELS = {
     "cg_tolerance": "tol = {:g}",
     "factor_reuse": "reuse = {:g}",
     "laplacian_radius": "r_e = {:g} l0",
+    "viscosity_radius": "r_e,ν = {:g} l0",
     "dim": "{}-D",
 }
 
@@ -635,7 +640,7 @@ def plot(rows: Sequence[dict], path: str) -> str:
     ncol = min(3, len(cases))
     nrow = math.ceil(len(cases) / ncol)
     fig, axes = plt.subplots(nrow, ncol, figsize=(5.2 * ncol, 4.2 * nrow), squeeze=False)
-    markers = dict(zip(KNOB_LABELS, "osD^vP*Xh"))
+    markers = dict(zip(KNOB_LABELS, "osD^vP*Xh<>pd"))
     for ax, case in zip(axes.flat, cases):
         mine = [r for r in rows if r["case"] == case and r["status"] == "ok" and r["error"] > 0 and r["wall_s"] > 0]
         for knob in KNOB_LABELS:

@@ -454,8 +454,18 @@ impl<const D: usize> Parameters<D> {
                 "laplacian_radius",
                 "radii",
                 RADIUS,
-                "Effective radius of the Laplacian (viscosity, pressure equation) [spacings].",
+                "Effective radius of the pressure equation's Laplacian [spacings].",
                 radii.laplacian_radius
+            ),
+            Interval::closed(1.0, 6.0),
+        ),
+        ranged(
+            float_option!(
+                "viscosity_radius",
+                "radii",
+                RADIUS,
+                "Effective radius of the viscous term's Laplacian [spacings].",
+                radii.viscosity_radius
             ),
             Interval::closed(1.0, 6.0),
         ),

@@ -83,14 +83,32 @@ impl<const D: usize> Default for Fluid<D> {
 pub struct Radii {
     /// Effective radius of number density and gradient (paper 2.1).
     pub number_density_radius: f64,
-    /// Effective radius of the Laplacian (viscosity and pressure equation) (paper 2.1, MPS-Basic 3.1).
+    /// Effective radius of the pressure equation's Laplacian (paper 2.1, MPS-Basic 3.1).
     pub laplacian_radius: f64,
+    /// Effective radius of the viscous term's Laplacian, eq. (6) on the velocity (paper 2.1,
+    /// MPS-Basic 3.1: one Laplacian radius for both). A per-problem choice, as the accuracy study
+    /// shows (`mpsflow study accuracy --quick`, its `viscosity_radius` ladder): with
+    /// zero-velocity walls the dummy layers within 3.1 l0 drag the flow, and start-up Poiseuille
+    /// flow at l0 = L/20 is 4.20 % of u_max off the series solution with 3.1 l0 and 0.56 % with
+    /// 2.1 l0, whatever the pressure equation's radius; but the porous dam break's surge then
+    /// peaks at 1.008 of Ritter's front celerity and its pressure's 99th percentile at 0.97–1.02
+    /// of 2 ρgH (0.968 and 0.852 with 3.1 l0; `tests/test_porous.py`'s bounds), so the default
+    /// stays MPS-Basic's.
+    pub viscosity_radius: f64,
+}
+
+impl Radii {
+    /// The largest effective radius [spacings]: what the neighbour list and the wall layers must
+    /// cover.
+    pub fn largest(&self) -> f64 {
+        self.number_density_radius.max(self.laplacian_radius).max(self.viscosity_radius)
+    }
 }
 
 impl Default for Radii {
-    /// MPS-Basic's 2.1 and 3.1 l0.
+    /// MPS-Basic's 2.1 and 3.1 l0 (3.1 for both Laplacians).
     fn default() -> Self {
-        Radii { number_density_radius: 2.1, laplacian_radius: 3.1 }
+        Radii { number_density_radius: 2.1, laplacian_radius: 3.1, viscosity_radius: 3.1 }
     }
 }
 
@@ -279,7 +297,7 @@ impl<const D: usize> Parameters<D> {
     pub fn paper(dt: f64) -> Self {
         let basic = Self::mps_basic(dt);
         Parameters {
-            radii: Radii { laplacian_radius: 2.1, ..basic.radii },
+            radii: Radii { laplacian_radius: 2.1, viscosity_radius: 2.1, ..basic.radii },
             pressure: PressureParameters {
                 relaxation: 1.0,
                 compressibility: 0.0,

@@ -54,6 +54,8 @@ pub struct Simulation<const D: usize> {
     /// n0 and λ of the number-density radius (eqs. 5, 9) and of the Laplacian radius (eq. 6).
     kernel_density: KernelConstants,
     kernel_laplacian: KernelConstants,
+    /// n0 and λ of the viscous term's radius (eq. 6 on the velocity).
+    kernel_viscosity: KernelConstants,
     /// The pressure equation and force, chosen once from the parameters.
     pressure_model: Box<dyn PressureScheme<D>>,
     porous: PorousState<D>,
@@ -131,7 +133,7 @@ impl<const D: usize> Simulation<D> {
     /// built ([`SceneDescription::build`]) and the simulation made ([`Simulation::new`]).
     pub fn from_description<S: AsRef<str>>(description: &SceneDescription, dt: f64, options: &[(S, OptionValue)]) -> Result<Self> {
         let params = Parameters::<D>::from_options(dt, options)?;
-        let radius = params.radii.number_density_radius.max(params.radii.laplacian_radius);
+        let radius = params.radii.largest();
         let layers = (radius - 1e-9).ceil() as usize;
         if description.wall_layers < layers {
             return Err(MpsError::invalid(
@@ -209,6 +211,7 @@ impl<const D: usize> Simulation<D> {
         Ok(Simulation {
             kernel_density: KernelConstants::from_packing(scene.packing, D, l0, params.radii.number_density_radius * l0),
             kernel_laplacian: KernelConstants::from_packing(scene.packing, D, l0, params.radii.laplacian_radius * l0),
+            kernel_viscosity: KernelConstants::from_packing(scene.packing, D, l0, params.radii.viscosity_radius * l0),
             pressure_model: scheme_for(&params),
             particles: scene.particles,
             spacing: l0,
@@ -426,8 +429,7 @@ impl<const D: usize> Simulation<D> {
 
     /// The search radius of the neighbour list: the larger effective radius plus the skin.
     fn neighbor_radius(&self) -> f64 {
-        (self.params.radii.number_density_radius.max(self.params.radii.laplacian_radius) + self.params.parallel.neighbor_skin)
-            * self.spacing
+        (self.params.radii.largest() + self.params.parallel.neighbor_skin) * self.spacing
     }
 }
 

@@ -106,7 +106,7 @@ impl<const D: usize> Simulation<D> {
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
             viscous_acceleration(
                 &stencil,
-                &self.kernel_laplacian,
+                &self.kernel_viscosity,
                 &self.particles.velocity,
                 self.params.fluid.viscosity,
                 &mut self.buffers.acceleration,
