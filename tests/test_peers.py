@@ -73,6 +73,7 @@ def test_mpsflow_runs_at_mps_basics_step_and_at_the_step_its_own_dam_break_takes
     assert peers.own_dt(0.125) == pytest.approx(case.dt, rel=1e-12)
     assert runs["mpsflow default, its own Δt"]["dt"] == pytest.approx(0.2 * peers.SPACING / math.sqrt(2 * 9.81 * 0.5), rel=1e-12)
     assert runs["mpsflow default, Δt at Courant 0.3"]["dt"] == pytest.approx(1.5 * runs["mpsflow default, its own Δt"]["dt"], rel=1e-12)
+    assert runs["mpsflow default, Δt at Courant 0.4"]["dt"] == pytest.approx(2.0 * runs["mpsflow default, its own Δt"]["dt"], rel=1e-12)
 
 
 def test_the_table_names_each_runs_step_and_its_ratio_to_mps_basic():

@@ -14,7 +14,7 @@ l0 = 0.025, 0.00625 and 0.003125 m). mpsflow runs the same case (:func:`mpsflow_
 nominal 0.25 × 0.5 m column, MPS-Basic's domain [−0.1, 1.1] × [−0.1, 2.0]) with its default
 options at MPS-Basic's Δt, with its default options at its own time step (:func:`own_dt`: the
 Courant number 0.2 at the velocity scale √(2 g H) that mpsflow's dam-break cases use) and at
-Courant number 0.3, and with ``formulation="mps_basic"`` at MPS-Basic's Δt.
+Courant numbers 0.3 and 0.4, and with ``formulation="mps_basic"`` at MPS-Basic's Δt.
 
 The surge front is the rightmost fluid particle with at least two fluid neighbours within 1.5 l0
 (a lone splash does not count), read from MPS-Basic's snapshots every 0.02 s (its clock is a sum of
@@ -174,6 +174,7 @@ def variants(l0: float, dt: float) -> dict[str, dict | None]:
         "mpsflow default, MPS-Basic's Δt": {"dt": dt},
         "mpsflow default, its own Δt": {"dt": own_dt(l0)},
         "mpsflow default, Δt at Courant 0.3": {"dt": own_dt(l0, 0.3)},
+        "mpsflow default, Δt at Courant 0.4": {"dt": own_dt(l0, 0.4)},
         'mpsflow formulation="mps_basic", MPS-Basic\'s Δt': {"dt": dt, "formulation": "mps_basic"},
     }
 
