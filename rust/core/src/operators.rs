@@ -105,6 +105,16 @@ pub fn append_on_threads<T: Copy + Default + Send + Sync>(out: &mut Vec<T>, part
     targets.into_par_iter().zip(parts.par_iter()).for_each(|(target, part)| target.copy_from_slice(part));
 }
 
+/// Appends to `row_ptr` (compressed rows, starting with 0) the row ends of chunks of rows built
+/// one after another, each chunk's ends counted from its own start: the row pointers of the
+/// chunks' rows concatenated (as [`append_on_threads`] concatenates their entries).
+pub fn append_row_ends<'e>(row_ptr: &mut Vec<usize>, chunks: impl IntoIterator<Item = &'e [usize]>) {
+    for ends in chunks {
+        let start = *row_ptr.last().expect("row pointers start at 0");
+        row_ptr.extend(ends.iter().map(|e| start + e));
+    }
+}
+
 impl<'a, const D: usize> Stencil<'a, D> {
     /// Calls `f(j, r_ij, w_ij)` for every neighbour `j` of `i` within `re` (`r_ij = x_j − x_i`).
     ///

@@ -18,7 +18,7 @@
 
 use super::matrix::SymmetricCsr;
 use crate::error::SolverError;
-use crate::operators::append_on_threads;
+use crate::operators::{append_on_threads, append_row_ends};
 use faer::dyn_stack::{MemBuffer, MemStack};
 use faer::linalg::cholesky::llt::factor::{LltError, LltRegularization};
 use faer::sparse::SparseColMatRef;
@@ -183,10 +183,7 @@ impl Deflation {
                     ends.push(idx.len());
                 }
             });
-            for chunk in &chunks {
-                let start = *az_ptr.last().expect("starts at 0");
-                az_ptr.extend(chunk.ends.iter().map(|e| start + e));
-            }
+            append_row_ends(&mut az_ptr, chunks.iter().map(|c| &c.ends[..]));
             append_on_threads(&mut az_idx, &chunks.iter().map(|c| &c.idx[..]).collect::<Vec<_>>());
             append_on_threads(&mut az_val, &chunks.iter().map(|c| &c.val[..]).collect::<Vec<_>>());
             self.az_chunks = chunks;

@@ -16,7 +16,7 @@ use super::scheme::{PressureScheme, System};
 use super::source::{SourceCoefficients, fill_source, number_density_deviation};
 use super::{NO_ROW, PorousPressure, PressureEquation, RowChunk, matrix::SymmetricCsr, number_unknowns};
 use crate::kernel::KernelConstants;
-use crate::operators::{GradientReference, Stencil, append_on_threads};
+use crate::operators::{GradientReference, Stencil, append_on_threads, append_row_ends};
 use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
@@ -145,10 +145,7 @@ pub fn assemble_into<const D: usize>(
                 ends.push(columns.len());
             }
         });
-        for chunk in &chunks {
-            let start = *row_ptr.last().expect("starts at 0");
-            row_ptr.extend(chunk.ends.iter().map(|e| start + e));
-        }
+        append_row_ends(&mut row_ptr, chunks.iter().map(|c| &c.ends[..]));
         append_on_threads(&mut col_idx, &chunks.iter().map(|c| &c.columns[..]).collect::<Vec<_>>());
         append_on_threads(&mut values, &chunks.iter().map(|c| &c.values[..]).collect::<Vec<_>>());
         append_on_threads(&mut rhs, &chunks.iter().map(|c| &c.rhs[..]).collect::<Vec<_>>());
