@@ -428,7 +428,8 @@ struct StaleFactor<'w> {
 impl FusedPrecond for StaleFactor<'_> {
     fn apply_dot(&mut self, r: &[f64], z: &mut [f64]) -> f64 {
         let k = &mut *self.kept;
-        k.r.fill(0.0);
+        // the factor's rows no row of this system maps to stay 0 from `serves`; the others are
+        // all written here
         for (&row, &ri) in k.map.iter().zip(r) {
             if row != NO_FACTOR_ROW {
                 k.r[row as usize] = ri;
