@@ -112,10 +112,6 @@ mod tests {
         (0..n * n).map(|k| Vector2::new((k % n) as f64 * L0, (k / n) as f64 * L0)).collect()
     }
 
-    /// On a full regular lattice (periodic: no surface anywhere) the concentration gradient
-    /// vanishes, so no particle is shifted, however fast it moves. The pair terms cancel only to
-    /// rounding (the lattice's coordinates are not exact in binary): the bound 1e-12 l0 is ten
-    /// orders of magnitude below the shift of one neighbour moved by 0.05 l0 (next test).
     /// The mask made on the threads is the one-thread mask: a dam break, with a free surface and
     /// walls, the dummies without rows as in a step.
     #[test]
@@ -144,6 +140,10 @@ mod tests {
         assert_eq!(one, threads, "the masks differ");
     }
 
+    /// On a full regular lattice (periodic: no surface anywhere) the concentration gradient
+    /// vanishes, so no particle is shifted, however fast it moves. The pair terms cancel only to
+    /// rounding (the lattice's coordinates are not exact in binary): the bound 1e-12 l0 is ten
+    /// orders of magnitude below the shift of one neighbour moved by 0.05 l0 (next test).
     #[test]
     fn a_full_lattice_is_not_shifted() {
         let n = 12;

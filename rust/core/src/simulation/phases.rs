@@ -81,15 +81,19 @@ impl<const D: usize> Simulation<D> {
         let l0 = self.spacing;
         let t = Instant::now();
         let smoothing = self.effects.porous && self.params.porous.porosity_smoothing;
-        if (self.effects.viscosity || smoothing) && !self.neighbors_valid(parallel) {
+        let needs_list = self.effects.viscosity || smoothing;
+        // one pass over the displacements serves the list's validity and the porous loop's reach
+        let mut drift2 = if needs_list || self.effects.porous { self.largest_drift_squared(parallel) } else { None };
+        if needs_list && !self.within_skin(drift2) {
             self.build_neighbors(parallel);
             self.counters.extra_neighbor_searches += 1;
+            drift2 = Some(0.0);
         }
         self.timers.phases.neighbors += t.elapsed();
         let t = Instant::now();
         if self.effects.porous {
             let t = Instant::now();
-            self.track_drift(parallel);
+            self.set_drift(drift2);
             let porous = &mut self.porous;
             assign_media(&self.particles.position, &porous.zones, &mut self.particles.medium);
             let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
@@ -323,7 +327,7 @@ impl<const D: usize> Simulation<D> {
     fn correct(&mut self, parallel: bool) {
         let dt = self.params.time.dt;
         let rho = self.params.fluid.density;
-        self.track_drift(parallel);
+        // no particle moved since the number density's drift (the pressure moves none)
         let stencil = stencil_of(&self.particles, &self.domain, &self.neighbors, parallel);
         let work = &mut self.buffers.work;
         self.pressure_model.pressure_gradient(&stencil, &self.kernel_density, &self.particles.pressure, work);
@@ -432,21 +436,15 @@ impl<const D: usize> Simulation<D> {
         }
     }
 
-    /// Whether the neighbour list still holds every pair within the effective radii: true while no
-    /// particle moved more than half the skin since it was built.
-    fn neighbors_valid(&self, parallel: bool) -> bool {
-        self.within_skin(self.largest_drift_squared(parallel))
-    }
-
     /// Whether a largest squared displacement since the search ([`Simulation::largest_drift_squared`])
-    /// is within half the skin.
+    /// is within half the skin: then the neighbour list still holds every pair within the
+    /// effective radii.
     fn within_skin(&self, drift2: Option<f64>) -> bool {
         drift2.is_some_and(|d2| d2 <= (0.5 * self.params.parallel.neighbor_skin * self.spacing).powi(2))
     }
 
     /// The largest squared displacement of any particle since the neighbour list was built (walls
-    /// do not move), or None where the particles are no longer
-    /// those it was built for. One pass serves both the list's validity and its inner list's
+    /// do not move), or None where the particles are no longer those it was built for. One pass serves both the list's validity and its inner list's
     /// reach; on the pool when `parallel` (a largest value is the same in any order).
     fn largest_drift_squared(&self, parallel: bool) -> Option<f64> {
         let p = &self.particles;
