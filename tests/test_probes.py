@@ -113,3 +113,39 @@ def test_the_same_probes_record_in_run_and_write_csv_in_a_recorder(tmp_path):
     assert rule.converged and rule.time < 1.0
     with pytest.raises(mf.InvalidParameterError):
         output.Recorder(tmp_path, probes=[probes.Depth(0.1, name="a/b")])
+
+
+def _uniform_flow(l0: float, offset: float, u: float, depth: int = 6):
+    """A stand-in for a simulation: fluid on a square lattice of spacing l0 (columns at
+    offset + k l0, ``depth`` rows), all moving at u along x."""
+    from types import SimpleNamespace
+
+    xs, zs = np.meshgrid(offset + l0 * np.arange(40), l0 * (np.arange(depth) + 0.5))
+    positions = np.column_stack([xs.ravel(), zs.ravel()])
+    velocities = np.tile([u, 0.0], (len(positions), 1))
+    return SimpleNamespace(positions=positions, velocities=velocities, fluid=np.ones(len(positions), bool), spacing=l0, dim=2)
+
+
+def test_the_hat_window_measures_uniform_flow_exactly_and_counts_a_particle_in_gradually():
+    l0, u, depth = 0.01, 0.02, 6
+    for offset in (0.0, 0.0013, 0.0031, 0.0047):
+        sim = _uniform_flow(l0, offset, u, depth)
+        # a hat of half-width m l0 sums to m on any lattice of spacing l0 (it is the convolution of
+        # two m-l0 boxes): q is u h to rounding wherever the section lies
+        for band in (l0, 2 * l0, 3 * l0):
+            q = probes.Discharge(0.2, band=band, window="hat")(sim)
+            assert q == pytest.approx(u * depth * l0, rel=1e-12), (offset, band)
+        assert probes.MeanVelocity(0.2, band=2 * l0, window="hat")(sim) == pytest.approx(u, rel=1e-12)
+    # one particle moving across the section's edge by 0.1 l0: the box's q jumps by a whole
+    # particle's u l0² / band, the hat's by a tenth of it
+    sim = _uniform_flow(l0, 0.0, u, depth)
+    edge = np.argmin(np.abs(sim.positions[:, 0] - (0.2 + 0.95 * l0)))
+    before = [probes.Discharge(0.2, band=2 * l0, window=w)(sim) for w in ("box", "hat")]
+    sim.positions[edge, 0] += 0.1 * l0  # from 0.95 to 1.05 l0 off the plane: out of the box
+    after = [probes.Discharge(0.2, band=2 * l0, window=w)(sim) for w in ("box", "hat")]
+    particle = u * l0**2 / (2 * l0)
+    assert before[0] - after[0] == pytest.approx(particle, rel=1e-9)
+    assert before[1] - after[1] == pytest.approx(0.05 * particle, rel=1e-9)
+    with pytest.raises(mf.InvalidParameterError) as e:
+        probes.Discharge(0.2, window="gauss")
+    assert e.value.name == "window" and "'hat'" in e.value.allowed

@@ -289,6 +289,26 @@ def test_resolution_extremes_stay_healthy(spacing, until):
     assert sim.surge_front() > 3.5 * sim.info["L"], "the surge reached the far wall"
 
 
+def test_seepage_discharge_is_steady_within_2_percent_through_the_hat_window():
+    # issue 16, item 2, on 20 s (the slow test below holds it for 60 s): the middle section's
+    # discharge over the last 10 s, sampled every 0.1 s. Through a 2-l0 box the samples spread by
+    # ~4 % on this same flow: ~60 particles in the section, each entering or leaving moves q by
+    # ~1.7 %; the hat weighs them in gradually (probes' docstring), and its spread (1.0 % when
+    # measured) is the flow's own unsteadiness plus the particles' velocity noise
+    from mpsflow.probes import Discharge
+
+    sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30)
+    box = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1)
+    hat = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1, window="hat")
+    sim.run(until=20.0, every=0.1, probes=[box, hat])
+    spread = {p: p.values[p.times >= 10.0].std() / p.values[p.times >= 10.0].mean() for p in (box, hat)}
+    assert spread[hat] <= 0.02
+    # the two estimate the same discharge (their means over 10 s within 1 %: the box's noise
+    # averages out over 100 samples) and the hat is the quieter by at least a factor 1.5
+    assert hat.values[hat.times >= 10.0].mean() == pytest.approx(box.values[box.times >= 10.0].mean(), rel=0.01)
+    assert spread[box] >= 1.5 * spread[hat]
+
+
 @pytest.mark.slow
 def test_seepage_at_its_steepest_gradient_holds_60_s():
     # glass beads, h2 = 0.30 m (the block's top): the steepest gradient of the paper's box
@@ -296,17 +316,20 @@ def test_seepage_at_its_steepest_gradient_holds_60_s():
 
     sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30)
     n0 = int(sim.fluid.sum())
-    q = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1)
-    sim.run(until=60.0, every=0.1, probes=[q])
+    box = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1)
+    q = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1, window="hat")
+    sim.run(until=60.0, every=0.1, probes=[box, q])
     entered, removed = sim.open_boundary_counts
     assert sim.fluid.sum() == n0 + entered - sim.absorbed_at_inflow - removed
     last = q.values[q.times >= 50.0]
     spread = last.std() / last.mean()
-    print(f"discharge over the last 10 s: mean {last.mean():.3e} m²/s, spread {spread:.3f}")
-    # steady, not drifting or pulsing: the sample spread of a 2-l0 section (~60 particles, each
-    # with MPS velocity noise) was 5.6 % at 60 s; 10 % would flag a pulsing inlet (the first
-    # inflow form swung 0–2× its mean)
-    assert spread <= 0.10
+    print(
+        f"discharge over the last 10 s: mean {last.mean():.3e} m²/s, spread {spread:.3f} (hat), {box.values[box.times >= 50.0].std() / last.mean():.3f} (box)"
+    )
+    # steady, not drifting or pulsing, within issue 16's 2 %: measured through the hat window,
+    # whose samples are not dominated by particles entering and leaving the section (a 2-l0 box
+    # holds ~60, each moving its q by ~1.7 %: its samples spread by ~4–6 % on the same flow)
+    assert spread <= 0.02
 
 
 def _periodic_tank(**options):
