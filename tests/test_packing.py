@@ -1,5 +1,6 @@
-"""The hexagonal packing (``Scene(packing="hexagonal")``): one lattice for water and walls, its
-constants, and what it refuses. Its effect on a tank at rest is in ``tests/test_stability.py``."""
+"""The close packings (``Scene(packing="hexagonal")`` in 2-D, ``"fcc"`` in 3-D): one lattice for
+water and walls, its constants, and what it refuses. The hexagonal packing's effect on a tank at
+rest is in ``tests/test_stability.py``, the face-centred cubic one's at the end here."""
 
 import mpsflow as mf
 import numpy as np
@@ -58,6 +59,7 @@ def test_the_simulation_takes_the_hexagonal_lattices_n0():
     "make, match",
     [
         (lambda: mf.Scene(spacing=0.02, dim=3, packing="hexagonal"), "packing"),
+        (lambda: mf.Scene(spacing=0.02, dim=2, packing="fcc"), "packing"),
         (lambda: mf.Scene(spacing=0.02, dim=2, packing="triangular"), "packing"),
         (lambda: mf.Scene(spacing=0.02, dim=2, packing=1), "packing"),
     ],
@@ -88,3 +90,64 @@ def test_a_scene_file_keeps_the_packing(tmp_path):
     path = scenefile.dump(tank("hexagonal"), tmp_path / "tank.toml", dt=1e-3)
     assert scenefile.load(path).scene.packing == "hexagonal"
     assert "packing" not in scenefile.dumps(tank("square"), dt=1e-3)
+    path = scenefile.dump(tank_3d("fcc"), tmp_path / "tank3d.toml", dt=1e-3)
+    assert scenefile.load(path).scene.packing == "fcc"
+
+
+def tank_3d(packing, depth=0.2):
+    """The 3-D tank of issue 16: a 0.2 × 0.1 m floor, water ``depth`` deep, at l0 = 0.02 m."""
+    scene = mf.Scene(spacing=0.02, dim=3, packing=packing)
+    scene.add_tank(mf.Box((0, 0, 0), (0.2, 0.1, 0.4)))
+    scene.add_water(mf.Box((0, 0, 0), (0.2, 0.1, depth)))
+    return scene
+
+
+def test_water_and_walls_are_on_one_face_centred_cubic_lattice():
+    built = tank_3d("fcc").build()
+    (a,) = built["lattice"]
+    l0 = 0.02
+    # one particle per l0³: the cube of side √2 a holds four sites
+    assert a**3 / np.sqrt(2) == pytest.approx(l0**3, rel=1e-12)
+    x = built["positions"]
+    # close-packed layers a √(2/3) apart, horizontal, each a hexagonal lattice of spacing a
+    layers = np.unique(np.round(x[:, 2], 9))
+    assert np.allclose(np.diff(layers), a * np.sqrt(2 / 3))
+    d2 = np.sum((x[:, None, :] - x[None, :, :]) ** 2, axis=2)
+    np.fill_diagonal(d2, np.inf)
+    assert np.sqrt(d2.min()) == pytest.approx(a, rel=1e-9)
+    fluid = built["kinds"] == mf.FLUID
+    assert abs(fluid.sum() - 500) <= 25  # about the square lattice's 10 × 5 × 10
+    assert tank_3d("square").build()["lattice"] is None
+
+
+def test_the_face_centred_cubic_packing_takes_no_inflow_or_periodic_axis():
+    scene = mf.Scene(spacing=0.02, dim=3, packing="fcc")
+    scene.add_tank(mf.Box((0, 0, 0), (1.0, 0.1, 0.4)))
+    scene.add_reservoir(mf.Box((0, 0, 0), (0.2, 0.1, 0.4)), level=0.3)
+    with pytest.raises(mf.InvalidParameterError, match="inflow"):
+        mf.Simulation(scene, dt=1e-3)
+    scene = tank_3d("fcc")
+    scene.set_periodic(1, 0.0, 0.1)
+    with pytest.raises(mf.InvalidParameterError, match="periodic"):
+        mf.Simulation(scene, dt=1e-3)
+
+
+def test_a_3d_tank_on_the_face_centred_cubic_packing_does_not_collapse():
+    # Under the constraint pressure with its smooth weight (and the dynamic stabilisation, which
+    # the 3-D tank needs with either packing), water on the square lattice falls into a denser
+    # arrangement within the first second (the lattice is a saddle at n0:
+    # docs/stability/tank_instability.md) and its RMS speed peaks at 0.066 √(gH); on the densest
+    # packing nothing collapses and it peaks at 8.2e-3 (measured, 1.5 s each). The bounds sit a
+    # factor 2 inside each.
+    options = {"pressure_model": "constraint", "constraint_weight": "smooth", "dynamic_stabilisation": 0.95}
+    peak = {}
+    for packing in ("fcc", "square"):
+        sim = mf.Simulation(tank_3d(packing), dt=1e-3, **options)
+        speeds = []
+        while sim.time < 1.5 - 1e-9:
+            sim.step(50)
+            v = sim.velocities[sim.fluid]
+            speeds.append(np.sqrt(np.mean(np.sum(v**2, axis=1)) / (9.81 * 0.2)))
+        peak[packing] = max(speeds)
+    assert peak["square"] >= 0.033, peak
+    assert peak["fcc"] <= 0.016, peak

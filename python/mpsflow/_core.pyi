@@ -69,7 +69,7 @@ class Simulation:
 def build_scene(scene: dict[str, Any]) -> dict[str, Any]:
     """The particles of a scene description (``mpsflow.Scene.description()``): ``positions``
     (N, dim), ``kinds`` (N,), ``domain_lo``, ``domain_hi``, ``solids`` (M, 2 dim) and ``lattice``
-    (the hexagonal packing's spacings (a, b), or None)."""
+    (the hexagonal packing's spacings (a, b), the face-centred cubic packing's nearest-neighbour distance (a,), or None)."""
 
 def option_schema(dim: int = 2) -> list[dict[str, Any]]:
     """The options of ``Simulation(**options)`` in ``dim`` dimensions, in the order the engine applies

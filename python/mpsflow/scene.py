@@ -98,7 +98,12 @@ class Scene:
     x-range), anchored at the origin; n0 and λ are then that lattice's. With
     ``pressure_model="constraint", constraint_weight="smooth"`` it is the packing under which a tank
     at rest stays at rest (the square lattice is not the densest arrangement at n0 and collapses).
-    Not with an inflow.
+    ``packing="fcc"`` (3-D) is its counterpart: the face-centred cubic lattice (cubic close
+    packing, one particle per l0³, nearest neighbours 1.12 l0 apart), its close-packed layers
+    horizontal (hexagonal layers 0.92 l0 apart, stacked ABC), no periodic axes. Under the same
+    pressure model a 3-D tank on it does not collapse as on the cubic lattice, but it is not yet
+    quiet: 7e-3 √(gH) after 3 s with ``dynamic_stabilisation=0.95`` (docs/stability/tank_instability.md).
+    Neither takes an inflow.
 
     Examples
     --------
@@ -128,10 +133,12 @@ class Scene:
             raise invalid("wall_layers", self.wall_layers, "an integer from 1 to 8")
         if not isinstance(self.free_surface, (bool, np.bool_)):
             raise invalid("free_surface", self.free_surface, "True or False")
-        if not (isinstance(self.packing, str) and self.packing in ("square", "hexagonal")):
-            raise invalid("packing", self.packing, "'square' (the paper's lattice) or 'hexagonal' (2-D)")
+        if not (isinstance(self.packing, str) and self.packing in ("square", "hexagonal", "fcc")):
+            raise invalid("packing", self.packing, "'square' (the paper's lattice), 'hexagonal' (2-D) or 'fcc' (3-D)")
         if self.packing == "hexagonal" and self.dim != 2:
-            raise invalid("packing", self.packing, "'square' in 3-D (the hexagonal packing is 2-D)")
+            raise invalid("packing", self.packing, "'square' or 'fcc' in 3-D (the hexagonal packing is 2-D)")
+        if self.packing == "fcc" and self.dim != 3:
+            raise invalid("packing", self.packing, "'square' or 'hexagonal' in 2-D (the face-centred cubic packing is 3-D)")
         self.spacing, self.dim, self.wall_layers = float(self.spacing), int(self.dim), int(self.wall_layers)
         self.free_surface = bool(self.free_surface)
         self._check_fields()
@@ -394,5 +401,5 @@ class Scene:
     def build(self) -> dict[str, Any]:
         """The particles, as the engine makes them from :meth:`description`: ``positions`` (N, dim),
         ``kinds`` (N,), ``domain_lo``, ``domain_hi``, ``solids`` (M, 2 dim), ``lattice`` (the
-        hexagonal packing's spacings (a, b), or None)."""
+        hexagonal packing's spacings (a, b), the face-centred cubic packing's nearest-neighbour distance (a,), or None)."""
         return _core.build_scene(self.description())

@@ -321,8 +321,8 @@ def _scene(value: Any, path: str = "scene") -> Scene:
     wall_layers = _int(t.get("wall_layers", 4), f"{path}.wall_layers", "an integer from 1 to 8")
     free_surface = _bool(t.get("free_surface", True), f"{path}.free_surface")
     packing = t.get("packing", "square")
-    if packing not in ("square", "hexagonal"):
-        raise invalid(f"{path}.packing", packing, '"square" or "hexagonal" (2-D)')
+    if packing not in ("square", "hexagonal", "fcc"):
+        raise invalid(f"{path}.packing", packing, '"square", "hexagonal" (2-D) or "fcc" (3-D)')
     scene = _wrap(path, lambda: Scene(spacing=spacing, dim=dim, wall_layers=wall_layers, free_surface=free_surface, packing=packing))
     for k, p in enumerate(_array(t.get("periodic", []), f"{path}.periodic")):
         q = f"{path}.periodic[{k}]"

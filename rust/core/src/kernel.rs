@@ -18,6 +18,11 @@ pub enum Packing {
     /// given number density, so a pressure force that does no work cannot make it collapse
     /// (docs/stability/tank_instability.md).
     Hexagonal { a: f64, b: f64 },
+    /// 3-D only: the face-centred cubic lattice (cubic close packing) of nearest-neighbour
+    /// distance `a = 2^⅙ l0 = 1.12 l0` (one particle per l0³; [`Packing::face_centred_cubic`]).
+    /// Like the hexagonal lattice in 2-D it is the densest packing; scenes lay its close-packed
+    /// layers horizontal (hexagonal layers `a √(2/3) = 0.92 l0` apart, stacked ABC).
+    FaceCentredCubic { a: f64 },
 }
 
 impl Packing {
@@ -27,6 +32,12 @@ impl Packing {
         let regular = l0 * (2.0 / 3f64.sqrt()).sqrt();
         let a = period.map_or(regular, |p| p / (p / regular).round().max(1.0));
         Packing::Hexagonal { a, b: l0 * l0 / regular }
+    }
+
+    /// The face-centred cubic packing with one particle per l0³: `a = 2^⅙ l0` (its cube, of side
+    /// `√2 a`, holds four sites).
+    pub fn face_centred_cubic(l0: f64) -> Packing {
+        Packing::FaceCentredCubic { a: 2f64.powf(1.0 / 6.0) * l0 }
     }
 
     /// The offsets of a site's neighbours within `radius` (the site itself excluded).
@@ -61,6 +72,21 @@ impl Packing {
                     for i in -mi..=mi {
                         if (i, j) != (0, 0) {
                             out.push(vec![(i as f64 + 0.5 * j.rem_euclid(2) as f64) * a, j as f64 * b]);
+                        }
+                    }
+                }
+            }
+            Packing::FaceCentredCubic { a } => {
+                // n0 and λ do not depend on the lattice's orientation: the cube's axes here, the
+                // sites `h (i, j, k)` with `i + j + k` even and `h = a/√2`
+                let h = a / 2f64.sqrt();
+                let m = (radius / h).ceil() as i64 + 1;
+                for k in -m..=m {
+                    for j in -m..=m {
+                        for i in -m..=m {
+                            if (i + j + k).rem_euclid(2) == 0 && (i, j, k) != (0, 0, 0) {
+                                out.push(vec![i as f64 * h, j as f64 * h, k as f64 * h]);
+                            }
                         }
                     }
                 }
@@ -191,6 +217,26 @@ mod tests {
         let n0 = 6.0 * w(a) + 6.0 * w(3f64.sqrt() * a);
         assert!((k.n0 - n0).abs() < 1e-12, "{} vs {n0}", k.n0);
         let lam = (6.0 * a * a * w(a) + 6.0 * 3.0 * a * a * w(3f64.sqrt() * a)) / n0;
+        assert!((k.lambda - lam).abs() < 1e-12);
+    }
+
+    /// The face-centred cubic lattice's constants by hand for r_e = 2.1 l0 (in the cube's axes,
+    /// `h = a/√2`): shells of 12 at √2 h,
+    /// 6 at 2h, 24 at √6 h (2.1 l0 = 2.65 h; the next shell, 12 at √8 h = 2.83 h, lies outside).
+    #[test]
+    fn face_centred_cubic_constants_by_hand() {
+        let l0 = 1.0;
+        let packing = Packing::face_centred_cubic(l0);
+        let Packing::FaceCentredCubic { a } = packing else { panic!() };
+        let h = a / 2f64.sqrt();
+        assert!((2.0 * h * h * h - l0).abs() < 1e-12, "one particle per l0³");
+        let k = KernelConstants::from_packing(packing, 3, l0, 2.1);
+        let w = |r: f64| 2.1 / r - 1.0;
+        let shells = [(12.0, 2f64.sqrt() * h), (6.0, 2.0 * h), (24.0, 6f64.sqrt() * h)];
+        assert!(8f64.sqrt() * h > 2.1 && 6f64.sqrt() * h < 2.1);
+        let n0: f64 = shells.iter().map(|&(c, r)| c * w(r)).sum();
+        assert!((k.n0 - n0).abs() < 1e-12, "{} vs {n0}", k.n0);
+        let lam = shells.iter().map(|&(c, r)| c * r * r * w(r)).sum::<f64>() / n0;
         assert!((k.lambda - lam).abs() < 1e-12);
     }
 

@@ -540,7 +540,7 @@ fn kept_factor(d: &Bound<'_, PyDict>) -> PyResult<Option<KeptFactorState>> {
 
 /// The particles of a scene description: a dict of `positions` (N, dim), `kinds` (N,),
 /// `domain_lo`, `domain_hi`, `solids` (M, 2 dim) and `lattice` (the hexagonal packing's spacings
-/// (a, b), or None).
+/// (a, b), the face-centred cubic packing's nearest-neighbour distance (a,), or None).
 #[pyfunction]
 fn build_scene<'py>(py: Python<'py>, scene: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyDict>> {
     fn arrays<'py, const D: usize>(py: Python<'py>, scene: &Scene<D>) -> PyResult<Bound<'py, PyDict>> {
@@ -554,6 +554,7 @@ fn build_scene<'py>(py: Python<'py>, scene: &Bound<'py, PyAny>) -> PyResult<Boun
         match scene.packing {
             Packing::Square => d.set_item("lattice", py.None())?,
             Packing::Hexagonal { a, b } => d.set_item("lattice", (a, b))?,
+            Packing::FaceCentredCubic { a } => d.set_item("lattice", (a,))?,
         }
         Ok(d)
     }

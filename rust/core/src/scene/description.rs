@@ -78,6 +78,8 @@ pub enum PackingName {
     Square,
     /// The hexagonal lattice (2-D), walls and water on one lattice.
     Hexagonal,
+    /// The face-centred cubic lattice (3-D), walls and water on one lattice.
+    Fcc,
 }
 
 /// What a shape is filled with.
@@ -192,8 +194,14 @@ impl SceneDescription {
                 b.periodic(k, lo, hi);
             }
         }
-        if self.packing == PackingName::Hexagonal {
-            b.hexagonal_packing();
+        match self.packing {
+            PackingName::Square => {}
+            PackingName::Hexagonal => {
+                b.hexagonal_packing();
+            }
+            PackingName::Fcc => {
+                b.face_centred_cubic_packing();
+            }
         }
         if let Some(d) = &self.domain {
             b.domain(bounds("domain", &d.lo, &d.hi)?);

@@ -7,6 +7,7 @@ use crate::error::{MpsError, Result};
 use crate::kernel::Packing;
 use crate::neighbors::NeighborList;
 use crate::particles::{Kind, Particles};
+use description::PackingName;
 use nalgebra::SVector;
 
 pub mod description;
@@ -43,6 +44,20 @@ impl<const D: usize> Scene<D> {
     pub fn validate(&self) -> Result<()> {
         if !(self.spacing.is_finite() && self.spacing > 0.0) {
             return Err(MpsError::invalid("spacing", self.spacing, "a finite spacing > 0 m"));
+        }
+        if let Packing::FaceCentredCubic { a } = self.packing {
+            if D != 3 {
+                return Err(MpsError::invalid("packing", "fcc", "'square' or 'hexagonal' in 2-D (the face-centred cubic packing is 3-D)"));
+            }
+            if !(a > 0.0 && a.is_finite()) {
+                return Err(MpsError::invalid("packing", format!("fcc a = {a}"), "a spacing > 0"));
+            }
+            if self.inflow.is_some() {
+                return Err(MpsError::invalid("packing", "fcc", "'square' with an inflow (its new particles come on the square lattice)"));
+            }
+            if let Some(k) = (0..D).find(|&k| self.domain.periodic[k]) {
+                return Err(MpsError::invalid("packing", "fcc", format!("'square' with a periodic axis (axis {k} is periodic)")));
+            }
         }
         if let Packing::Hexagonal { a, b } = self.packing {
             if D != 2 {
@@ -228,7 +243,8 @@ pub struct SceneBuilder<const D: usize> {
     zones: Vec<PorousZone<D>>,
     inflow: Option<Inflow<D>>,
     outflow: Option<Outflow>,
-    hexagonal: bool,
+    /// The lattice the shapes are filled with.
+    packing_name: PackingName,
     /// Shapes added so far (their indices name them in errors).
     shapes: usize,
     /// The first shape refused (thinner than a spacing), returned by `build`.
@@ -251,7 +267,7 @@ impl<const D: usize> SceneBuilder<D> {
             zones: Vec::new(),
             inflow: None,
             outflow: None,
-            hexagonal: false,
+            packing_name: PackingName::Square,
             shapes: 0,
             refused: None,
         }
@@ -278,13 +294,32 @@ impl<const D: usize> SceneBuilder<D> {
     /// ([`Packing::hexagonal`], 2-D; set any periodic axis first: the lattice is fitted to it),
     /// one lattice for the whole scene — water and walls alike — anchored at the origin.
     pub fn hexagonal_packing(&mut self) -> &mut Self {
-        self.hexagonal = true;
+        self.packing_name = PackingName::Hexagonal;
+        self
+    }
+
+    /// Packs the particles of the shapes added after this call on the face-centred cubic lattice
+    /// ([`Packing::face_centred_cubic`], 3-D, no periodic axis; its close-packed layers
+    /// horizontal), one lattice for the whole scene anchored at the origin, as
+    /// [`SceneBuilder::hexagonal_packing`] in 2-D.
+    pub fn face_centred_cubic_packing(&mut self) -> &mut Self {
+        self.packing_name = PackingName::Fcc;
         self
     }
 
     /// The packing the shapes are filled with.
     fn packing(&self) -> Packing {
-        if self.hexagonal { Packing::hexagonal(self.spacing, self.periodic[0].map(|(lo, hi)| hi - lo)) } else { Packing::Square }
+        match self.packing_name {
+            PackingName::Square => Packing::Square,
+            PackingName::Hexagonal => Packing::hexagonal(self.spacing, self.periodic[0].map(|(lo, hi)| hi - lo)),
+            PackingName::Fcc => Packing::face_centred_cubic(self.spacing),
+        }
+    }
+
+    /// Whether walls and water share one lattice anchored at the origin (every packing but the
+    /// square one, whose boxes each anchor their own).
+    fn on_one_lattice(&self) -> bool {
+        self.packing_name != PackingName::Square
     }
 
     /// A reservoir of water filling `region` up to `level`, held at that level (the inflow).
@@ -385,6 +420,11 @@ impl<const D: usize> SceneBuilder<D> {
                 return out;
             }
         }
+        if let Packing::FaceCentredCubic { a } = self.packing() {
+            if D == 3 {
+                return face_centred_cubic_sites(a, b);
+            }
+        }
         let l0 = self.spacing;
         let counts: [usize; D] = std::array::from_fn(|k| whole_cells(b.hi[k] - b.lo[k], l0));
         square_sites(&b.lo, &counts, l0).map(|(x, _)| x).collect()
@@ -420,7 +460,7 @@ impl<const D: usize> SceneBuilder<D> {
         let l0 = self.spacing;
         // the solid the particles fill: on the square lattice its whole cells
         let mut solid = b;
-        if self.hexagonal {
+        if self.on_one_lattice() {
             for x in self.lattice(&b) {
                 let depth = (0..D)
                     .filter(|&k| self.periodic[k].is_none())
@@ -453,10 +493,11 @@ impl<const D: usize> SceneBuilder<D> {
     }
 
     /// How far the penetration check's solids stand back from a wall's face: 0 on the square
-    /// lattice; half a spacing on the hexagonal one, whose wall sites alternate 0.27 and 0.80 l0
-    /// behind the face, leaving notches 1.86 l0 wide that water enters without passing the wall.
+    /// lattice; half a spacing on the others: the hexagonal lattice's wall sites alternate 0.27 and
+    /// 0.80 l0 behind the face, leaving notches 1.86 l0 wide that water enters without passing the
+    /// wall, and so do the face-centred cubic lattice's, whose rows are the hexagonal lattice's.
     fn notch_depth(&self) -> f64 {
-        if self.hexagonal { 0.5 * self.spacing } else { 0.0 }
+        if self.on_one_lattice() { 0.5 * self.spacing } else { 0.0 }
     }
 
     /// Walls of `layers` layers around the box `interior` (open at the top when `open_top`; the last
@@ -474,7 +515,7 @@ impl<const D: usize> SceneBuilder<D> {
         let mut outer = interior;
         // the interior's extent in whole cells (its own bounds where it is a whole number of them)
         let mut inner = interior;
-        if !self.hexagonal {
+        if !self.on_one_lattice() {
             for k in 0..D {
                 let length = interior.hi[k] - interior.lo[k];
                 if !is_whole(length, l0) {
@@ -491,7 +532,7 @@ impl<const D: usize> SceneBuilder<D> {
         if open_top {
             outer.hi[D - 1] = inner.hi[D - 1];
         }
-        if self.hexagonal {
+        if self.on_one_lattice() {
             for x in self.lattice(&outer) {
                 let outside = (0..D).map(|k| (interior.lo[k] - x[k]).max(x[k] - interior.hi[k]).max(0.0)).fold(0.0, f64::max);
                 if outside == 0.0 {
@@ -594,6 +635,33 @@ impl<const D: usize> SceneBuilder<D> {
 /// Whether `length` is a whole number of cells of side `l0` (to [`CELL_TOLERANCE`]).
 fn is_whole(length: f64, l0: f64) -> bool {
     whole_cells(length, l0) == covering_cells(length, l0)
+}
+
+/// The sites of the face-centred cubic lattice of nearest-neighbour distance `a` inside `b`
+/// (`lo ≤ x < hi`), its close-packed (111) layers horizontal: layer `k` at `z = (k + ½) c`
+/// (`c = a √(2/3)`) is the hexagonal lattice of [`Packing::hexagonal`]'s layout — rows `a √3/2`
+/// apart along y, every other one shifted by `a/2` — moved by `(k mod 3) (a/2, a √3/6)`, the
+/// ABC stacking.
+fn face_centred_cubic_sites<const D: usize>(a: f64, b: &Aabb<D>) -> Vec<SVector<f64, D>> {
+    let (row, c) = (a * 3f64.sqrt() / 2.0, a * (2.0f64 / 3.0).sqrt());
+    let span =
+        |lo: f64, hi: f64, step: f64, offset: f64| ((lo - offset) / step).floor() as i64 - 1..=((hi - offset) / step).ceil() as i64 + 1;
+    let mut out = Vec::new();
+    for k in span(b.lo[2], b.hi[2], c, 0.5 * c) {
+        let m = k.rem_euclid(3) as f64;
+        let (sx, sy) = (m * 0.5 * a, m * a * 3f64.sqrt() / 6.0);
+        for j in span(b.lo[1], b.hi[1], row, 0.5 * row + sy) {
+            let shift = 0.25 + 0.5 * j.rem_euclid(2) as f64;
+            for i in span(b.lo[0], b.hi[0], a, shift * a + sx) {
+                let site = [(i as f64 + shift) * a + sx, (j as f64 + 0.5) * row + sy, (k as f64 + 0.5) * c];
+                let x = SVector::from_fn(|q, _| site[q]);
+                if (0..D).all(|q| x[q] >= b.lo[q] && x[q] < b.hi[q]) {
+                    out.push(x);
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The sites of the square lattice `lo + (k + ½) l0` for `k < counts` along each axis, axis 0
@@ -710,6 +778,75 @@ mod tests {
                 _ => assert_eq!(outside, 0.0),
             }
         }
+    }
+
+    /// Water and walls on one face-centred cubic lattice, as the hexagonal tank above in 3-D:
+    /// every particle's nearest neighbour is a away and has twelve at a (the lattice is whole),
+    /// the water holds one particle per l0³, and an interior particle has the lattice's n0.
+    #[test]
+    fn a_face_centred_cubic_tank_is_one_lattice_and_its_interior_has_the_lattices_n0() {
+        let l0 = 0.02;
+        let mut b = SceneBuilder::<3>::new(l0, 3);
+        b.face_centred_cubic_packing();
+        let (width, depth) = (0.2, 0.14);
+        b.add_tank(Aabb::new(SVector::zeros(), SVector::from([width, 0.1, 0.3])), true);
+        b.add_water(Aabb::new(SVector::zeros(), SVector::from([width, 0.1, depth])));
+        let scene = b.build().expect("an fcc tank is valid");
+        let Packing::FaceCentredCubic { a } = scene.packing else { panic!("not fcc") };
+        assert!((a * a * a / 2f64.sqrt() - l0.powi(3)).abs() < 1e-12 * l0.powi(3), "one particle per l0³");
+        let p = &scene.particles;
+        let water = p.count(Kind::Fluid) as f64;
+        // the water's box holds its volume in particles, to within the sites its faces cut
+        // (a layer of the box's faces: ~ surface × l0 / l0³)
+        let volume = width * 0.1 * depth;
+        let faces = 2.0 * (width * 0.1 + width * depth + 0.1 * depth) / (l0 * l0);
+        assert!((water - volume / l0.powi(3)).abs() < 0.5 * faces, "{water} particles for {} l0³", volume / l0.powi(3));
+        let mut list = NeighborList::default();
+        list.build(&p.position, &scene.domain, 2.1 * l0, false);
+        let stencil = Stencil { positions: &p.position, kinds: &p.kind, domain: &scene.domain, neighbors: &list, parallel: false };
+        let kernel = KernelConstants::from_packing(scene.packing, 3, l0, 2.1 * l0);
+        let mut interior = 0;
+        for i in 0..p.len() {
+            let (mut closest, mut first_shell, mut n) = (f64::INFINITY, 0, 0.0);
+            stencil.for_neighbors(i, 2.1 * l0, |_, rij, w| {
+                let r = rij.norm();
+                closest = closest.min(r);
+                first_shell += usize::from(r < a * (1.0 + 1e-9));
+                n += w;
+            });
+            assert!(closest >= a * (1.0 - 1e-9), "particle {i}: a neighbour {closest} away, the lattice's nearest is {a}");
+            let x = p.position[i];
+            let deep = (0..2).all(|k| x[k] > 2.2 * l0 && x[k] < [width, 0.1][k] - 2.2 * l0) && x[2] > 2.2 * l0 && x[2] < depth - 2.2 * l0;
+            if p.kind[i] == Kind::Fluid && deep {
+                interior += 1;
+                assert_eq!(first_shell, 12, "particle {i}");
+                assert!((n - kernel.n0).abs() < 1e-9 * kernel.n0, "particle {i}: {n} vs {}", kernel.n0);
+            }
+        }
+        assert!(interior > 0);
+        // the walls: the pressure layer within l0 of the interior, dummies behind it
+        for i in 0..p.len() {
+            let x = p.position[i];
+            let outside = (-x[0]).max(x[0] - width).max(-x[1]).max(x[1] - 0.1).max(-x[2]).max(0.0);
+            match p.kind[i] {
+                Kind::Wall => assert!(outside > 0.0 && outside < l0),
+                Kind::Dummy => assert!(outside >= l0),
+                _ => assert_eq!(outside, 0.0),
+            }
+        }
+    }
+
+    #[test]
+    fn the_face_centred_cubic_packing_is_3d_only_without_inflow_or_periodic_axes() {
+        let mut b = SceneBuilder::<2>::new(0.02, 4);
+        b.face_centred_cubic_packing();
+        b.add_water(Aabb::new(SVector::zeros(), SVector::from([0.1, 0.1])));
+        assert!(b.build().unwrap_err().to_string().contains("3-D"));
+        let mut b = SceneBuilder::<3>::new(0.02, 4);
+        b.periodic(0, 0.0, 0.2);
+        b.face_centred_cubic_packing();
+        b.add_water(Aabb::new(SVector::zeros(), SVector::from([0.2, 0.1, 0.1])));
+        assert!(b.build().unwrap_err().to_string().contains("periodic"));
     }
 
     #[test]
