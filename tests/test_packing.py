@@ -69,7 +69,7 @@ def test_bad_packings_are_refused(make, match):
         make()
 
 
-def test_the_hexagonal_packing_takes_no_inflow():
+def test_the_hexagonal_packing_takes_no_reservoir():
     scene = mf.Scene(spacing=0.02, dim=2, packing="hexagonal")
     scene.add_tank(mf.Box((0, 0), (1.0, 0.4)))
     scene.add_reservoir(mf.Box((0, 0), (0.2, 0.4)), level=0.3)
@@ -151,3 +151,23 @@ def test_a_3d_tank_on_the_face_centred_cubic_packing_does_not_collapse():
         peak[packing] = max(speeds)
     assert peak["square"] >= 0.033, peak
     assert peak["fcc"] <= 0.016, peak
+
+
+def test_the_seepage_box_runs_on_the_hexagonal_lattice_with_its_inflow_buffer():
+    # The buffer's rows stay on the hexagonal lattice (cargo test a_hexagonal_buffer); here the
+    # paper's seepage box (glass beads, h2 = 0.30 m, the default scheme) on both lattices: the
+    # particles are all accounted for, and the middle section's discharge over 8–12 s agrees
+    # within 3 % (measured: 1.5 % apart at 20 s; the 0.1-s samples of one lattice spread 1 %).
+    from mpsflow.probes import Discharge
+
+    q = {}
+    for packing in ("square", "hexagonal"):
+        sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30, packing=packing)
+        n0 = int(sim.fluid.sum())
+        probe = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1, window="hat")
+        sim.run(until=12.0, every=0.1, probes=[probe])
+        entered, removed = sim.open_boundary_counts
+        assert entered > 100, packing
+        assert sim.fluid.sum() == n0 + entered - sim.absorbed_at_inflow - removed, packing
+        q[packing] = probe.values[probe.times >= 8.0].mean()
+    assert q["hexagonal"] == pytest.approx(q["square"], rel=0.03), q

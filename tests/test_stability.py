@@ -391,6 +391,58 @@ def test_tank_at_rest_stays_quiet_with_the_constraint_pressure_on_the_hexagonal_
     assert default["tank: RMS speed / √(gH)"] > 30 * quiet["tank: RMS speed / √(gH)"]
 
 
+def _porous_tank_at_rest(options, layer, spacing, until):
+    """Water 0.2 m deep at rest in a tank 0.3 m wide whose gravel (gravel 1) fills it up to
+    ``layer`` (0.1: a layer under free water; 0.25: all the water is in the medium). Returns the
+    RMS speed / √(gH) at the end and its largest value after the first second, and the bottom row's
+    mean pressure against ρ g (H − z) at each 0.1-s snapshot after the first second."""
+    from mpsflow.media import GRAVEL_1
+
+    options = dict(options)
+    scene = mf.Scene(spacing=spacing, dim=2, packing=options.pop("packing", "square"))
+    scene.add_tank(mf.Box((0, 0), (0.3, 0.4)))
+    scene.add_water(mf.Box((0, 0), (0.3, 0.2)))
+    scene.add_porous_zone(mf.Box((-0.1, -0.1), (0.4, layer)), GRAVEL_1)
+    sim = mf.Simulation(scene, dt=1e-3, **options)
+    n = int(sim.fluid.sum())
+    rows = np.unique(np.round(sim.positions[sim.fluid, 1], 9))
+    H = rows[-1] + (rows[1] - rows[0]) / 2  # half a row above the top row
+    speed, bottom = [], []
+    while sim.time < until - 1e-9:
+        sim.step(100)
+        v = sim.velocities[sim.fluid]
+        speed.append(np.sqrt(np.mean(np.sum(v**2, axis=1)) / (G * H)))
+        low = sim.fluid & (sim.positions[:, 1] < (rows[0] + rows[1]) / 2)
+        bottom.append(sim.pressure[low].mean() / (1000 * G * (H - rows[0])) - 1)
+    assert sim.fluid.sum() == n
+    return speed[-1], max(speed[9:]), np.array(bottom[9:])
+
+
+@pytest.mark.parametrize("layer", [0.1, 0.25], ids=["gravel_layer", "all_in_gravel"])
+def test_porous_tank_at_rest_stays_quiet_with_the_quiet_scheme(layer):
+    # issue 16 item 1's porous cases, quick (l0 = 0.02 m, 3 s; the slow test below runs the
+    # issue's 10 s at 0.01 m). Measured: RMS speed 3.3e-4 (layer) and 7e-6 √(gH) (all in gravel);
+    # the default scheme churns at 0.046 over the layer. The bottom row of this 10-row column
+    # reads 2.4–3.0 % under hydrostatic at this resolution (within 1.5 % at 0.01 m): bounded here
+    # by the hydrostatic test's 5 %
+    end, largest, bottom = _porous_tank_at_rest(QUIET, layer, 0.02, 3.0)
+    assert end <= 1e-3 and largest <= 1e-3
+    assert np.abs(bottom).max() <= 0.05
+    if layer < 0.2:
+        assert _porous_tank_at_rest({}, layer, 0.02, 3.0)[0] > 30 * end
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layer", [0.1, 0.25], ids=["gravel_layer", "all_in_gravel"])
+def test_porous_tank_at_rest_for_10_s_meets_the_quiet_targets(layer):
+    # the issue's targets: RMS speed ≤ 1e-3 √(gH) and the bottom pressure within 2 % of
+    # hydrostatic at every snapshot after the first second (measured: 4.2e-4 and +1.5 % over the
+    # layer; 9e-7 and +0.8 % all in gravel)
+    end, largest, bottom = _porous_tank_at_rest(QUIET, layer, 0.01, 10.0)
+    assert end <= 1e-3 and largest <= 1e-3
+    assert np.abs(bottom).max() <= 0.02
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize(
     "options",

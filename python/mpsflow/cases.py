@@ -300,6 +300,7 @@ def paper_seepage(
     width: float = 0.15,
     initial: str = "dupuit",
     outflow: float | None = None,
+    packing: str = "square",
     **options: Any,
 ) -> Simulation:
     """The seepage box of Izumi & Mizuta (2018): a porous block L = 0.27 m long and 0.30 m high on
@@ -316,7 +317,8 @@ def paper_seepage(
     :meth:`Scene.add_inflow`); "reservoir": a reservoir of free water 0.1 m long against the face,
     topped up to h2 (the experiment's form). ``dim`` 3 builds the experiment's slab ``width``
     (0.15 m) wide between side walls. Paper (Table 2): l0 = 0.01 m, Δt = 1e-3 s, r_e = 2.1 l0,
-    γ = 0.34, β = 0.97. Read results with :func:`seepage_results` or the probes of
+    γ = 0.34, β = 0.97. ``packing``: the scene's lattice (:class:`~mpsflow.Scene`; "hexagonal"
+    with the buffer inflow only). Read results with :func:`seepage_results` or the probes of
     :mod:`mpsflow.probes` (``seepage_probes``)."""
     _check(dict(spacing=spacing, dt=dt, h2=h2, apron=apron, width=width))
     if outflow is not None:
@@ -334,7 +336,7 @@ def paper_seepage(
     L, height = round(0.27 / spacing) * spacing, 0.30
     h2 = round(h2 / spacing) * spacing
     width = max(2, round(width / spacing)) * spacing
-    scene = Scene(spacing=spacing, dim=dim)
+    scene = Scene(spacing=spacing, dim=dim, packing=packing)
     thick = scene.wall_layers * spacing
     upstream = 0.1 if inflow == "reservoir" else scene.wall_layers * spacing
     right = L + upstream

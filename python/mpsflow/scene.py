@@ -103,7 +103,8 @@ class Scene:
     horizontal (hexagonal layers 0.92 l0 apart, stacked ABC), no periodic axes. Under the same
     pressure model a 3-D tank on it does not collapse as on the cubic lattice, but it is not yet
     quiet: 7e-3 √(gH) after 3 s with ``dynamic_stabilisation=0.95`` (docs/stability/tank_instability.md).
-    Neither takes an inflow.
+    The hexagonal packing takes an inflow buffer (:meth:`add_inflow`: each row of the buffer
+    keeps its place on the lattice), not a reservoir; the face-centred cubic one takes neither.
 
     Examples
     --------

@@ -49,8 +49,8 @@ SCHEMES: dict[str, dict[str, Any]] = {
 shifting), and the default with one stabilisation changed: the mixed PPE source of Tanaka &
 Masunaga (2010), the gradient correction of Khayyer & Gotoh (2011), the number-density
 constraint's pressure (``pressure_model="constraint"``) alone and with its smooth weight on the
-hexagonal packing (``Scene(packing="hexagonal")``: not for the seepage box, whose inflow needs the
-square lattice — "—" in the table), no collision model, no particle shifting."""
+hexagonal packing (``Scene(packing="hexagonal")``, the seepage box's inflow buffer on it too), no
+collision model, no particle shifting."""
 
 
 def tank_at_rest(options: dict, quick: bool) -> dict[str, float]:
@@ -173,8 +173,7 @@ def stability_study(
 
     schemes = SCHEMES if schemes is None else schemes
     names = list(CASES) if cases is None else cases
-    # the hexagonal packing takes no inflow: the seepage box is not run with it
-    jobs = [(s, c) for s in schemes for c in names if not (c == "seepage steadiness" and schemes[s].get("packing") == "hexagonal")]
+    jobs = [(s, c) for s in schemes for c in names]
     bar = None
     if progress:
         from ..progress import bar as progress_bar

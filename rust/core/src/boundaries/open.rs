@@ -54,6 +54,13 @@ pub struct InflowBuffer {
     pub level: f64,
     /// Given inflow speed into the domain [m/s]; `None`: extrapolated from the fluid in front.
     pub speed: Option<f64>,
+    /// The hexagonal lattice `(a, b)` the buffer's particles are on (the scene's packing; set by
+    /// [`crate::scene::SceneBuilder::build`]), `None` on the square lattice. Along the axis its
+    /// rows' particles are `a` apart, and the rows `b` apart: a row keeps `a` behind the water in
+    /// front of it, a particle that enters the domain is replaced as many pitches `a` behind as
+    /// its row has particles (so the row stays on the lattice whatever the buffer's length), and
+    /// only the top row, within `b` of the level, is on the free surface.
+    pub hexagonal: Option<(f64, f64)>,
 }
 
 /// What one update of the buffer did.
@@ -67,9 +74,15 @@ pub struct BufferUpdate {
 
 impl InflowBuffer {
     /// Given pressure of an inflow particle at height `z`: `ρ g (level − z)`, and 0 on the top row
-    /// (`z > level − l0`, the free surface).
+    /// (`z > level − l0`, the free surface; `level − b` on the hexagonal lattice).
     pub fn pressure(&self, z: f64, density: f64, gravity: f64, spacing: f64) -> f64 {
-        if z > self.level - spacing { 0.0 } else { density * gravity * (self.level - z) }
+        let top = self.hexagonal.map_or(spacing, |(_, b)| b);
+        if z > self.level - top { 0.0 } else { density * gravity * (self.level - z) }
+    }
+
+    /// The particles' spacing along the axis within a row: l0, or the hexagonal lattice's `a`.
+    fn pitch(&self, spacing: f64) -> f64 {
+        self.hexagonal.map_or(spacing, |(a, _)| a)
     }
 
     /// The Dirichlet rows of the pressure equation: every inflow particle gets its given pressure
@@ -132,14 +145,19 @@ impl InflowBuffer {
     /// fluid would double-count, so neither count changes). Rows are the heights of the inflow
     /// particles, to `spacing / 4`.
     pub fn update<const D: usize>(&self, particles: &mut Particles<D>, dt: f64, spacing: f64) -> BufferUpdate {
-        let mut rows: Vec<(f64, f64, f64)> = Vec::new(); // (height, front behind the face, speed)
+        let spacing = self.pitch(spacing);
+        // (height, front behind the face, speed, particles in the row)
+        let mut rows: Vec<(f64, f64, f64, usize)> = Vec::new();
         for i in 0..particles.len() {
             if particles.kind[i] == Kind::Inflow {
                 let z = particles.position[i][D - 1];
                 let behind = self.behind(&particles.position[i]);
                 match rows.iter_mut().find(|r| (r.0 - z).abs() < 0.25 * spacing) {
-                    Some(r) => r.1 = r.1.min(behind),
-                    None => rows.push((z, behind, 0.0)),
+                    Some(r) => {
+                        r.1 = r.1.min(behind);
+                        r.3 += 1;
+                    }
+                    None => rows.push((z, behind, 0.0, 1)),
                 }
             }
         }
@@ -171,17 +189,24 @@ impl InflowBuffer {
                 continue;
             }
             let z = particles.position[i][D - 1];
-            let speed = rows.iter().find(|r| (r.0 - z).abs() < 0.25 * spacing).map_or(0.0, |r| r.2);
+            let row = rows.iter().find(|r| (r.0 - z).abs() < 0.25 * spacing);
+            let speed = row.map_or(0.0, |r| r.2);
+            // how far behind a particle's successor comes: the buffer's length, or on the
+            // hexagonal lattice the row's own period
+            let length = match (self.hexagonal, row) {
+                (Some((a, _)), Some(r)) => r.3 as f64 * a,
+                _ => self.length,
+            };
             let mut u = SVector::<f64, D>::zeros();
             u[self.axis] = -self.side * speed;
             particles.velocity[i] = u;
             particles.position[i][self.axis] += u[self.axis] * dt;
             let behind = self.behind(&particles.position[i]);
-            if behind > self.length {
-                particles.position[i][self.axis] -= self.side * self.length;
+            if behind > length {
+                particles.position[i][self.axis] -= self.side * length;
             } else if behind < 0.0 {
                 let mut back = particles.position[i];
-                back[self.axis] += self.side * self.length;
+                back[self.axis] += self.side * length;
                 let x = particles.position[i];
                 if front.iter().any(|&j| (particles.position[j] - x).norm() < close) {
                     keep[i] = false; // merges into the fluid beside it
@@ -304,7 +329,7 @@ mod tests {
 
     /// A buffer 4 l0 thick behind x = 0 (at x > 0), two rows, and fluid in front moving at −0.1 m/s.
     fn buffer_scene(l0: f64) -> (InflowBuffer, Particles<2>) {
-        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 4.0 * l0, level: 2.0 * l0, speed: None };
+        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 4.0 * l0, level: 2.0 * l0, speed: None, hexagonal: None };
         let mut p = Particles::<2>::default();
         for row in 0..2 {
             let z = (row as f64 + 0.5) * l0;
@@ -318,6 +343,59 @@ mod tests {
             }
         }
         (buffer, p)
+    }
+
+    /// On the hexagonal lattice (a = 1.07 l0 along a row, rows b apart, every other one shifted by
+    /// a/2) a buffer 4 l0 long holds rows of 4 and of 3 particles: each row keeps a behind the water
+    /// in front of it and renews itself on its own period, so after the water has moved off by
+    /// several pitches every row is still one lattice row, a apart, buffer and water alike.
+    #[test]
+    fn a_hexagonal_buffer_keeps_each_row_on_the_lattice() {
+        let l0 = 0.01;
+        let crate::kernel::Packing::Hexagonal { a, b } = crate::kernel::Packing::hexagonal(l0, None) else { panic!() };
+        let length = 4.0 * l0;
+        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length, level: 2.0 * b, speed: None, hexagonal: Some((a, b)) };
+        let mut p = Particles::<2>::default();
+        let mut counts = Vec::new();
+        for row in 0..2 {
+            let (z, shift) = ((row as f64 + 0.5) * b, 0.25 + 0.5 * row as f64);
+            let inside: Vec<f64> = (0..6).map(|k| (k as f64 + shift) * a).filter(|&x| x < length).collect();
+            counts.push(inside.len());
+            for x in inside {
+                p.push(Vector2::new(x, z), Kind::Inflow);
+            }
+            for k in 1..4 {
+                p.push(Vector2::new((shift - k as f64) * a, z), Kind::Fluid);
+            }
+        }
+        assert_ne!(counts[0], counts[1], "rows of different lengths");
+        let dt = 1e-3;
+        let mut entered = 0;
+        for _ in 0..3000 {
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Fluid {
+                    p.position[i][0] -= 0.01 * dt;
+                }
+            }
+            let done = buffer.update(&mut p, dt, l0);
+            assert_eq!(done.absorbed, 0);
+            entered += done.entered;
+        }
+        assert!(entered >= 4, "{entered} entered: 3 cm is 2.8 pitches per row");
+        for (row, &count) in counts.iter().enumerate() {
+            let z = (row as f64 + 0.5) * b;
+            let in_row = |i: usize| (p.position[i][1] - z).abs() < 1e-9;
+            assert_eq!((0..p.len()).filter(|&i| in_row(i) && p.kind[i] == Kind::Inflow).count(), count, "row {row} stays full");
+            let mut xs: Vec<f64> = (0..p.len()).filter(|&i| in_row(i)).map(|i| p.position[i][0]).collect();
+            xs.sort_by(f64::total_cmp);
+            // a apart, to the follower's lag (0.01 m/s × its 20-step time constant = 0.02 l0)
+            for w in xs.windows(2) {
+                assert!((w[1] - w[0] - a).abs() < 0.03 * l0, "row {row}: {xs:?}");
+            }
+        }
+        // the top row is on the free surface, the one below carries ρ g (level − z)
+        assert_eq!(buffer.pressure(1.5 * b, 1000.0, 9.81, l0), 0.0);
+        assert!((buffer.pressure(0.5 * b, 1000.0, 9.81, l0) - 1000.0 * 9.81 * 1.5 * b).abs() < 1e-9);
     }
 
     #[test]
@@ -364,7 +442,7 @@ mod tests {
 
     #[test]
     fn inflow_buffer_pressure_is_hydrostatic_from_the_level() {
-        let b = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 0.04, level: 0.2, speed: Some(0.0) };
+        let b = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 0.04, level: 0.2, speed: Some(0.0), hexagonal: None };
         assert_eq!(b.pressure(0.195, 1000.0, 9.81, 0.01), 0.0, "top row: on the free surface");
         assert!((b.pressure(0.185, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.015).abs() < 1e-9);
         assert!((b.pressure(0.005, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.195).abs() < 1e-9);

@@ -66,12 +66,21 @@ impl<const D: usize> Scene<D> {
             if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
                 return Err(MpsError::invalid("packing", format!("hexagonal a = {a}, b = {b}"), "spacings > 0"));
             }
-            if self.inflow.is_some() {
+            if let Some(Inflow::Reservoir(_)) = self.inflow {
                 return Err(MpsError::invalid(
                     "packing",
                     "hexagonal",
-                    "'square' with an inflow (its new particles come on the square lattice)",
+                    "'square' with a reservoir inflow (its new particles come on the square lattice; an inflow buffer keeps the hexagonal one)",
                 ));
+            }
+            if let Some(Inflow::Buffer(buffer)) = self.inflow {
+                if buffer.hexagonal != Some((a, b)) {
+                    return Err(MpsError::invalid(
+                        "inflow",
+                        "a buffer off the scene's lattice",
+                        "a buffer on the hexagonal lattice (SceneBuilder::build sets it)",
+                    ));
+                }
             }
             if self.domain.periodic[D - 1] {
                 return Err(MpsError::invalid("packing", "hexagonal", "'square' with a periodic vertical axis"));
@@ -339,7 +348,7 @@ impl<const D: usize> SceneBuilder<D> {
         self.fill(region, Kind::Inflow);
         let face = if side > 0.0 { region.lo[axis] } else { region.hi[axis] };
         let length = region.hi[axis] - region.lo[axis];
-        self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed }));
+        self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed, hexagonal: None }));
         self
     }
 
@@ -623,7 +632,13 @@ impl<const D: usize> SceneBuilder<D> {
             free_surface: self.free_surface,
             media: self.media.clone(),
             zones: self.zones.clone(),
-            inflow: self.inflow,
+            inflow: match (self.inflow, self.packing()) {
+                // the buffer's rows keep the scene's lattice
+                (Some(Inflow::Buffer(buffer)), Packing::Hexagonal { a, b }) => {
+                    Some(Inflow::Buffer(InflowBuffer { hexagonal: Some((a, b)), ..buffer }))
+                }
+                (inflow, _) => inflow,
+            },
             outflow: self.outflow,
             packing: self.packing(),
         };
@@ -850,7 +865,7 @@ mod tests {
     }
 
     #[test]
-    fn the_hexagonal_packing_is_2d_only_and_takes_no_inflow() {
+    fn the_hexagonal_packing_is_2d_only_and_takes_no_reservoir() {
         let mut b = SceneBuilder::<3>::new(0.02, 4);
         b.hexagonal_packing();
         b.add_water(Aabb::new(SVector::zeros(), SVector::from([0.1, 0.1, 0.1])));
