@@ -58,6 +58,18 @@ def test_front_reaches_the_far_wall_and_mass_is_kept(run_001):
 
 
 @pytest.mark.slow
+def test_the_quiet_scheme_keeps_the_front_as_close_to_koshizuka_and_oka(run_001):
+    # issue 16 item 3: the scheme that holds water at rest (constraint pressure, smooth weight,
+    # hexagonal packing) must not lose the dam break. Measured at l0 = 0.01 m: RMS 0.106 against
+    # Koshizuka & Oka (the default: 0.136) and 0.188 against Martin & Moyce (0.222)
+    _, T, Z = front_history(0.01, pressure_model="constraint", constraint_weight="smooth", packing="hexagonal")
+    quiet = compare(T, Z, "koshizuka_oka")[0]
+    default = compare(run_001[1], run_001[2], "koshizuka_oka")[0]
+    print(f"front RMS against Koshizuka & Oka: quiet scheme {quiet:.3f}, default {default:.3f}")
+    assert quiet <= default
+
+
+@pytest.mark.slow
 @pytest.mark.parametrize("spacing", [0.005, 0.0025])
 def test_front_converges_with_spacing(spacing):
     sim, T, Z = front_history(spacing)

@@ -55,15 +55,17 @@ def hydrostatic_tank(
     return sim
 
 
-def dam_break(spacing: float = 0.01, dt: float | None = None, dim: int = 2, depth: float | None = None, **options: Any) -> Simulation:
+def dam_break(
+    spacing: float = 0.01, dt: float | None = None, dim: int = 2, depth: float | None = None, packing: str = "square", **options: Any
+) -> Simulation:
     """Dam break in the Koshizuka & Oka (1996) geometry: a column L × 2L (L = 0.146 m, rounded to
     whole spacings) at the left wall of a tank 4L wide. In 3-D the column is ``depth`` deep between
     side walls (default 4 spacings). The front is ``sim.surge_front()``; nondimensionalise with
-    ``sim.info['L']``: Z = x/L, T = t √(2g/L)."""
+    ``sim.info['L']``: Z = x/L, T = t √(2g/L). ``packing``: the scene's lattice."""
     _check(dict(spacing=spacing, dt=dt, depth=depth), optional=("dt", "depth"))
     n = max(2, round(0.146 / spacing))
     L = n * spacing
-    scene = Scene(spacing=spacing, dim=dim)
+    scene = Scene(spacing=spacing, dim=dim, packing=packing)
     # the tank is 3L high: the run-up on the far wall passes 2L after t √(2g/L) ≈ 4
     if dim == 2:
         scene.add_tank(Box((0, 0), (4 * L, 3 * L)))
