@@ -345,6 +345,24 @@ mod tests {
         (buffer, p)
     }
 
+    /// Moves the fluid off towards −x at 0.01 m/s for `steps` steps of 1 ms, updating the buffer
+    /// after each (no fluid may be absorbed); returns how many inflow particles entered.
+    fn water_moves_off(buffer: &InflowBuffer, p: &mut Particles<2>, steps: usize, l0: f64) -> usize {
+        let dt = 1e-3;
+        let mut entered = 0;
+        for _ in 0..steps {
+            for i in 0..p.len() {
+                if p.kind[i] == Kind::Fluid {
+                    p.position[i][0] -= 0.01 * dt;
+                }
+            }
+            let done = buffer.update(p, dt, l0);
+            assert_eq!(done.absorbed, 0);
+            entered += done.entered;
+        }
+        entered
+    }
+
     /// On the hexagonal lattice (a = 1.07 l0 along a row, rows b apart, every other one shifted by
     /// a/2) a buffer 4 l0 long holds rows of 4 and of 3 particles: each row keeps a behind the water
     /// in front of it and renews itself on its own period, so after the water has moved off by
@@ -369,18 +387,7 @@ mod tests {
             }
         }
         assert_ne!(counts[0], counts[1], "rows of different lengths");
-        let dt = 1e-3;
-        let mut entered = 0;
-        for _ in 0..3000 {
-            for i in 0..p.len() {
-                if p.kind[i] == Kind::Fluid {
-                    p.position[i][0] -= 0.01 * dt;
-                }
-            }
-            let done = buffer.update(&mut p, dt, l0);
-            assert_eq!(done.absorbed, 0);
-            entered += done.entered;
-        }
+        let entered = water_moves_off(&buffer, &mut p, 3000, l0);
         assert!(entered >= 4, "{entered} entered: 3 cm is 2.8 pitches per row");
         for (row, &count) in counts.iter().enumerate() {
             let z = (row as f64 + 0.5) * b;
@@ -403,18 +410,7 @@ mod tests {
         let l0 = 0.01;
         let (buffer, mut p) = buffer_scene(l0);
         // the water moves off at 0.01 m/s for 2 s (2 spacings); the buffer follows
-        let dt = 1e-3;
-        let mut entered = 0;
-        for _ in 0..2000 {
-            for i in 0..p.len() {
-                if p.kind[i] == Kind::Fluid {
-                    p.position[i][0] -= 0.01 * dt;
-                }
-            }
-            let done = buffer.update(&mut p, dt, l0);
-            assert_eq!(done.absorbed, 0);
-            entered += done.entered;
-        }
+        let entered = water_moves_off(&buffer, &mut p, 2000, l0);
         assert_eq!(entered, 4, "two particles per row entered");
         assert_eq!(p.count(Kind::Inflow), 8, "the buffer stays full");
         for row in 0..2 {

@@ -783,14 +783,18 @@ mod tests {
         // the penetration check stands half a spacing behind the faces (the notches of the wall)
         let right = scene.solids.iter().find(|b| b.lo[0] > 0.29).expect("right wall slab");
         assert!((right.lo[0] - (0.3 + 0.5 * l0)).abs() < 1e-12);
-        // the walls: the pressure layer within l0 of the interior, dummies behind it
+        assert_wall_layers(p, l0, |x| (-x[0]).max(x[0] - 0.3).max(-x[1]).max(0.0));
+    }
+
+    /// The walls on one lattice: the pressure layer within l0 of the interior, dummies behind it,
+    /// water inside (`outside`: how far a position lies outside the interior).
+    fn assert_wall_layers<const D: usize>(p: &Particles<D>, l0: f64, outside: impl Fn(&SVector<f64, D>) -> f64) {
         for i in 0..p.len() {
-            let x = p.position[i];
-            let outside = (-x[0]).max(x[0] - 0.3).max(-x[1]).max(0.0);
+            let outside = outside(&p.position[i]);
             match p.kind[i] {
-                Kind::Wall => assert!(outside > 0.0 && outside < l0),
-                Kind::Dummy => assert!(outside >= l0),
-                _ => assert_eq!(outside, 0.0),
+                Kind::Wall => assert!(outside > 0.0 && outside < l0, "wall particle {i}, {outside} outside"),
+                Kind::Dummy => assert!(outside >= l0, "dummy {i}, {outside} outside"),
+                _ => assert_eq!(outside, 0.0, "particle {i}"),
             }
         }
     }
@@ -839,16 +843,7 @@ mod tests {
             }
         }
         assert!(interior > 0);
-        // the walls: the pressure layer within l0 of the interior, dummies behind it
-        for i in 0..p.len() {
-            let x = p.position[i];
-            let outside = (-x[0]).max(x[0] - width).max(-x[1]).max(x[1] - 0.1).max(-x[2]).max(0.0);
-            match p.kind[i] {
-                Kind::Wall => assert!(outside > 0.0 && outside < l0),
-                Kind::Dummy => assert!(outside >= l0),
-                _ => assert_eq!(outside, 0.0),
-            }
-        }
+        assert_wall_layers(p, l0, |x| (-x[0]).max(x[0] - width).max(-x[1]).max(x[1] - 0.1).max(-x[2]).max(0.0));
     }
 
     #[test]
