@@ -157,7 +157,7 @@ def test_the_seepage_box_runs_on_the_hexagonal_lattice_with_its_inflow_buffer():
     # The buffer's rows stay on the hexagonal lattice (cargo test a_hexagonal_buffer); here the
     # paper's seepage box (glass beads, h2 = 0.30 m, the default scheme) on both lattices: the
     # particles are all accounted for, and the middle section's discharge over 8–12 s agrees
-    # within 3 % (measured: 1.5 % apart at 20 s; the 0.1-s samples of one lattice spread 1 %).
+    # within 3 % (measured: 1.2 % apart at 20 s; the 0.1-s samples of one lattice spread 1 %).
     from mpsflow.probes import Discharge
 
     q = {}

@@ -122,8 +122,8 @@ def test_discharge_against_dupuit_forchheimer(seepage):
     q_df = brentq(lambda qq: quad(lambda h: h * h / (a * qq * h + b * qq * qq), 0, H2)[0] - L, 1e-7, 1.0)
     print(f"discharge {q:.3e} m²/s, Dupuit–Forchheimer {q_df:.3e} ({q / q_df - 1:+.1%}), Charnyi (Darcy) {H2**2 / (2 * L * a):.3e}")
     # Charnyi's formula is exact for Darcy flow; the Forchheimer term (b u / a ≈ 2 % here) makes
-    # the Dupuit–Forchheimer value an approximation within a few per cent, and MPS loses about
-    # half a spacing of head at the free surface (4.5 % of q ∝ h2² at h2 = 20 l0): 10 %
+    # the Dupuit–Forchheimer value an approximation within a few per cent (measured −0.4 %; −3.4 %
+    # with the inflow buffer's earlier 20-step follower, whose lag cost head at the face): 10 %
     assert abs(q / q_df - 1) <= 0.10
 
 
@@ -142,10 +142,12 @@ def test_darcy_discharge_matches_charnyi_exactly_to_resolution():
     q_exact = medium.hydraulic_conductivity * h2**2 / (2 * sim.info["L"])
     print(f"Darcy discharge {q:.4e} m²/s, Charnyi {q_exact:.4e} ({q / q_exact - 1:+.1%})")
     assert rule.converged
-    # MPS loses about half a spacing of head at the free surface (surface particles carry p = 0
-    # at h − l0/2): q ∝ (h2 − 0.45 l0)² is 3.6 % low at h2 = 25 l0 — first order in l0 (measured
-    # −8.5 % at h2 = 10 l0, −3.4 % at 25 l0); bound 5 %
-    assert abs(q / q_exact - 1) <= 0.05
+    # Measured −2.2 % at h2 = 25 l0. The inflow buffer's rows trail the water by U Δt / FOLLOW_GAIN
+    # beyond a spacing, and that gap costs head at the face: −4.8 % with the earlier 20-step
+    # follower, −2.2 % with the 10-step one (rust/core/src/boundaries/open.rs); the rest is of the
+    # order of the head MPS loses at the free surface (surface particles carry p = 0 half a
+    # spacing below it). Bound: issue 15's 3 %
+    assert abs(q / q_exact - 1) <= 0.03
 
 
 def test_steady_rule_stops_on_a_plateau_not_on_a_ramp():

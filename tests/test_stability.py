@@ -293,7 +293,7 @@ def test_seepage_discharge_is_steady_within_2_percent_through_the_hat_window():
     # issue 16, item 2, on 20 s (the slow test below holds it for 60 s): the middle section's
     # discharge over the last 10 s, sampled every 0.1 s. Through a 2-l0 box the samples spread by
     # ~4 % on this same flow: ~60 particles in the section, each entering or leaving moves q by
-    # ~1.7 %; the hat weighs them in gradually (probes' docstring), and its spread (1.0 % when
+    # ~1.7 %; the hat weighs them in gradually (probes' docstring), and its spread (0.8 % when
     # measured) is the flow's own unsteadiness plus the particles' velocity noise
     from mpsflow.probes import Discharge
 

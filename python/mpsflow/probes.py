@@ -51,8 +51,8 @@ do, so steady uniform flow gives the same q, but a particle entering or leaving 
 in gradually instead of at once. That is the field's practice (SPH gauges interpolate with the
 kernel), and on a steady flow it is the quieter estimate: in the paper's seepage box (glass beads,
 h2 = 0.30 m, l0 = 0.01 m) the 0.1-s samples of the middle section's discharge over the last 10 s
-of 20 s spread by 3.9 % with a 2-l0 box (about 60 particles, each entering or leaving moves q by
-~1.7 %) and by 1.0 % with a 2-l0 hat, while their 1-s means spread by 0.6 % in both. Velocities in porous media are filtration (Darcy)
+of 20 s spread by 3.6 % with a 2-l0 box (about 60 particles, each entering or leaving moves q by
+~1.7 %) and by 0.8 % with a 2-l0 hat, while their 1-s means spread by 0.4–0.5 % in both. Velocities in porous media are filtration (Darcy)
 velocities, so a section's discharge is ``q = Σ u_i V_i / band`` with ``V_i = l0^dim`` the volume a
 particle stands for, per unit width across the flow (in 3-D divided by the section's width
 ``across``). ``direction`` = −1 counts flow towards −x as positive (the seepage box drains to the

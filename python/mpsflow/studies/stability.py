@@ -140,7 +140,7 @@ def seepage_steadiness(options: dict, quick: bool) -> dict[str, float]:
     until = 20.0 if quick else 60.0
     sim = mf.cases.paper_seepage(mf.media.GLASS_BEADS, h2=0.30, **options)
     # the hat window: a 2-l0 box's samples spread by ~4 % from particles entering and leaving it
-    # alone (~60 in it), while the flow's 1-s means spread by 0.6 % (probes' docstring)
+    # alone (~60 in it), while the flow's 1-s means spread by 0.5 % (probes' docstring)
     q = Discharge(sim.info["L"] / 2, band=2 * sim.spacing, direction=-1, window="hat")
     sim.run(until=until, every=0.1, probes=[q])
     last = q.values[q.times >= until - 10.0]

@@ -33,6 +33,17 @@ use crate::domain::Aabb;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
 
+/// The share of the gap error a buffer row closes per step ([`InflowBuffer::speed_at`]): a
+/// 10-step time constant, far shorter than the time the water takes to move a spacing, and long
+/// against the step-to-step jitter of single particles. A row that follows water moving at U
+/// trails it by `U Δt / FOLLOW_GAIN` beyond its spacing, a gap that costs the water next to the
+/// face number density and so head: in the Darcy box (h2 = 0.25 m, l0 = 0.01 m) the discharge is
+/// −4.3 % of Charnyi's exact value with the 20-step constant of 0.05 and −1.5 % with 0.1; 0.15
+/// gives −0.7 % but leaves the shallowest seepage run (h2 = 0.04 m) unsteady by 40 s, and
+/// following the water's velocity as well (no lag: +0.1 %) crowds it (10 particles absorbed in
+/// 20 s of the steepest seepage run, against 1).
+pub const FOLLOW_GAIN: f64 = 0.1;
+
 /// The inflow of a scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Inflow<const D: usize> {
@@ -111,11 +122,10 @@ impl InflowBuffer {
 
     /// Inflow speed (into the domain) of the row at height `z` whose front particle is `front`
     /// behind the face: the given speed, or (extrapolated) the speed that keeps the row one
-    /// spacing behind the first fluid particle in front of it — the front closes a twentieth of
-    /// the difference per step (a 20-step time constant, far shorter than the time the water takes
-    /// to move a spacing, and long against the step-to-step jitter of single particles), at most
-    /// 0.05 l0 per step. NaN where the row has no fluid within 2 l0 in front. `ahead`: the fluid
-    /// particles within 2 l0 in front of the face (the only ones it looks at).
+    /// spacing behind the first fluid particle in front of it — the front closes [`FOLLOW_GAIN`]
+    /// of the difference per step, at most 0.05 l0 per step. NaN where the row has no fluid within
+    /// 2 l0 in front. `ahead`: the fluid particles within 2 l0 in front of the face (the only ones
+    /// it looks at).
     pub fn speed_at<const D: usize>(&self, particles: &Particles<D>, ahead: &[usize], z: f64, front: f64, dt: f64, spacing: f64) -> f64 {
         if let Some(s) = self.speed {
             return s;
@@ -132,7 +142,7 @@ impl InflowBuffer {
             return f64::NAN;
         }
         let target = spacing - nearest; // where the front should stand, behind the face
-        let step = (0.05 * (front - target)).clamp(-0.05 * spacing, 0.05 * spacing);
+        let step = (FOLLOW_GAIN * (front - target)).clamp(-0.05 * spacing, 0.05 * spacing);
         step / dt
     }
 
@@ -395,7 +405,7 @@ mod tests {
             assert_eq!((0..p.len()).filter(|&i| in_row(i) && p.kind[i] == Kind::Inflow).count(), count, "row {row} stays full");
             let mut xs: Vec<f64> = (0..p.len()).filter(|&i| in_row(i)).map(|i| p.position[i][0]).collect();
             xs.sort_by(f64::total_cmp);
-            // a apart, to the follower's lag (0.01 m/s × its 20-step time constant = 0.02 l0)
+            // a apart, to the follower's lag (0.01 m/s × its 10-step time constant = 0.01 l0)
             for w in xs.windows(2) {
                 assert!((w[1] - w[0] - a).abs() < 0.03 * l0, "row {row}: {xs:?}");
             }
@@ -418,7 +428,7 @@ mod tests {
             let mut xs: Vec<f64> = (0..p.len()).filter(|&i| (p.position[i][1] - z).abs() < 1e-9).map(|i| p.position[i][0]).collect();
             xs.sort_by(f64::total_cmp);
             // one lattice row again: fluid and buffer a spacing apart, to the follower's lag
-            // (speed × its 20-step time constant = 0.01 m/s × 0.02 s = 0.02 l0)
+            // (speed × its 10-step time constant = 0.01 m/s × 0.01 s = 0.01 l0)
             for w in xs.windows(2) {
                 assert!((w[1] - w[0] - l0).abs() < 0.03 * l0, "row {row}: {xs:?}");
             }
