@@ -127,10 +127,36 @@ def test_discharge_against_dupuit_forchheimer(seepage):
     assert abs(q / q_df - 1) <= 0.10
 
 
+DARCY = mf.Medium(porosity=0.46, a=1 / 0.027, b=0.0, name="Darcy gravel")
+
+
+def _darcy_discharge_error(spacing: float) -> float:
+    """The Darcy box (h2 = 0.25 m) at ``spacing``: the middle section's discharge (hat window)
+    over 12–20 s against Charnyi's exact q = k h2²/(2L), L as the box rounds it."""
+    from mpsflow.probes import Discharge
+
+    sim = mf.cases.paper_seepage(DARCY, h2=0.25, spacing=spacing, dt=1e-3 * spacing / 0.01)
+    q = Discharge(sim.info["L"] / 2, band=2 * spacing, direction=-1, window="hat")
+    sim.run(until=20.0, every=0.1, probes=[q])
+    exact = DARCY.hydraulic_conductivity * sim.info["h2"] ** 2 / (2 * sim.info["L"])
+    return float(q.values[q.times >= 12.0].mean() / exact - 1)
+
+
+@pytest.mark.slow
+def test_darcy_discharge_converges_to_charnyi_with_spacing():
+    # issue 15: within 3 % at l0 = 0.01 m and converging with l0. Measured −3.7 % (0.02 m),
+    # −1.5 % (0.01 m), −0.8 % (0.005 m): the buffer's lag and the surface's half spacing of head
+    # both shrink with l0 (Δt ∝ l0 here)
+    errors = [_darcy_discharge_error(spacing) for spacing in (0.02, 0.01, 0.005)]
+    print("discharge against Charnyi at l0 = 0.02, 0.01, 0.005 m:", ", ".join(f"{e:+.1%}" for e in errors))
+    assert abs(errors[0]) > abs(errors[1]) > abs(errors[2])
+    assert abs(errors[1]) <= 0.03
+
+
 def test_darcy_discharge_matches_charnyi_exactly_to_resolution():
     # Darcy flow (b = 0) through the box with a free outfall: Charnyi's q = k h2²/(2L) is exact
     # for this geometry, seepage face included — an exact 2-D free-surface reference
-    medium = mf.Medium(porosity=0.46, a=1 / 0.027, b=0.0, name="Darcy gravel")
+    medium = DARCY
     h2 = 0.25
     sim = mf.cases.paper_seepage(medium, h2=h2)
     probes = seepage_probes(sim)
