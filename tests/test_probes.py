@@ -149,3 +149,7 @@ def test_the_hat_window_measures_uniform_flow_exactly_and_counts_a_particle_in_g
     with pytest.raises(mf.InvalidParameterError) as e:
         probes.Discharge(0.2, window="gauss")
     assert e.value.name == "window" and "'hat'" in e.value.allowed
+    # the window is a parameter like the others: written by params, rebuilt by make (scene files)
+    hat = probes.MeanVelocity(0.2, window="hat", name="u")
+    assert hat.params["window"] == "hat" and probes.make("mean_velocity", name="u", **hat.params).window == "hat"
+    assert "window" not in probes.Discharge(0.2).params

@@ -105,6 +105,7 @@ def test_round_trip_builder_to_toml_to_scene_builds_identical_particles(tmp_path
         mf.probes.Pressure([0.1, 0.05], radius=0.03, name="p"),
         mf.probes.VelocityProfile(0.1, name="prof"),
         mf.probes.Discharge(0.2, band=0.04, direction=-1, name="q"),
+        mf.probes.MeanVelocity(0.2, window="hat", name="u"),
         mf.probes.HydraulicGradient(0.3, mf.probes.Depth(0.05), 0.25, name="i"),
         mf.probes.SurfaceProfile([0.05, 0.15, 0.25], name="surface"),
     ]
