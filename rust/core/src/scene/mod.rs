@@ -61,7 +61,7 @@ impl<const D: usize> Scene<D> {
         }
         if let Packing::Hexagonal { a, b } = self.packing {
             if D != 2 {
-                return Err(MpsError::invalid("packing", "hexagonal", "'square' in 3-D (the hexagonal packing is 2-D)"));
+                return Err(MpsError::invalid("packing", "hexagonal", "'square' or 'fcc' in 3-D (the hexagonal packing is 2-D)"));
             }
             if !(a > 0.0 && b > 0.0 && a.is_finite() && b.is_finite()) {
                 return Err(MpsError::invalid("packing", format!("hexagonal a = {a}, b = {b}"), "spacings > 0"));
@@ -400,9 +400,10 @@ impl<const D: usize> SceneBuilder<D> {
     /// Lattice points filling `b`: on the square lattice `lo + (k + ½) l0` for the
     /// [`whole_cells`] of each axis (the sites whose cells lie inside `b`); on the hexagonal one
     /// the sites `((i + ¼ + ½ (j mod 2)) a, (j + ½) b)` (shifted by a periodic axis' start) with
-    /// `lo ≤ x < hi`. (The hexagonal lattice is one lattice anchored at the origin, whose rows are
-    /// staggered by half a site: no box face holds whole cells of both rows, and the half-open
-    /// rule gives each site to exactly one of two boxes side by side.)
+    /// `lo ≤ x < hi`, and on the face-centred cubic one [`face_centred_cubic_sites`]. (The
+    /// hexagonal lattice is one lattice anchored at the origin, whose rows are staggered by half a
+    /// site: no box face holds whole cells of both rows, and the half-open rule gives each site to
+    /// exactly one of two boxes side by side; so is the face-centred cubic one.)
     fn lattice(&self, b: &Aabb<D>) -> Vec<SVector<f64, D>> {
         if let Packing::Hexagonal { a, b: row } = self.packing() {
             if D == 2 {
