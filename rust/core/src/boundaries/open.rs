@@ -30,6 +30,7 @@
 //! is removed.
 
 use crate::domain::Aabb;
+use crate::kernel::Packing;
 use crate::particles::{Kind, Particles};
 use nalgebra::SVector;
 
@@ -65,13 +66,31 @@ pub struct InflowBuffer {
     pub level: f64,
     /// Given inflow speed into the domain [m/s]; `None`: extrapolated from the fluid in front.
     pub speed: Option<f64>,
-    /// The hexagonal lattice `(a, b)` the buffer's particles are on (the scene's packing; set by
-    /// [`crate::scene::SceneBuilder::build`]), `None` on the square lattice. Along the axis its
-    /// rows' particles are `a` apart, and the rows `b` apart: a row keeps `a` behind the water in
-    /// front of it, a particle that enters the domain is replaced as many pitches `a` behind as
-    /// its row has particles (so the row stays on the lattice whatever the buffer's length), and
-    /// only the top row, within `b` of the level, is on the free surface.
-    pub hexagonal: Option<(f64, f64)>,
+}
+
+/// How a buffer's particles lie in rows, from the scene's packing ([`BufferRows::of`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BufferRows {
+    /// Spacing along a row (l0; the hexagonal lattice's `a`): a row keeps it behind the water.
+    pub pitch: f64,
+    /// Spacing between rows (l0; the hexagonal lattice's `b`): only the top row, within it of the
+    /// level, is on the free surface.
+    pub rise: f64,
+    /// Whether a particle that enters the domain is replaced as many pitches behind as its row
+    /// has particles (the hexagonal lattice: the row stays on the lattice whatever the buffer's
+    /// length), rather than one buffer length behind (the square lattice).
+    pub own_period: bool,
+}
+
+impl BufferRows {
+    /// The rows of a buffer on `packing` at spacing `l0` (the face-centred cubic packing takes no
+    /// inflow; the square lattice's rows serve it).
+    pub fn of(packing: Packing, l0: f64) -> Self {
+        match packing {
+            Packing::Hexagonal { a, b } => BufferRows { pitch: a, rise: b, own_period: true },
+            _ => BufferRows { pitch: l0, rise: l0, own_period: false },
+        }
+    }
 }
 
 /// What one update of the buffer did.
@@ -85,31 +104,19 @@ pub struct BufferUpdate {
 
 impl InflowBuffer {
     /// Given pressure of an inflow particle at height `z`: `ρ g (level − z)`, and 0 on the top row
-    /// (`z > level − l0`, the free surface; `level − b` on the hexagonal lattice).
-    pub fn pressure(&self, z: f64, density: f64, gravity: f64, spacing: f64) -> f64 {
-        let top = self.hexagonal.map_or(spacing, |(_, b)| b);
-        if z > self.level - top { 0.0 } else { density * gravity * (self.level - z) }
-    }
-
-    /// The particles' spacing along the axis within a row: l0, or the hexagonal lattice's `a`.
-    fn pitch(&self, spacing: f64) -> f64 {
-        self.hexagonal.map_or(spacing, |(a, _)| a)
+    /// (`z > level − rise`, the free surface; `rise` the spacing of the rows, [`BufferRows`]).
+    pub fn pressure(&self, z: f64, density: f64, gravity: f64, rise: f64) -> f64 {
+        if z > self.level - rise { 0.0 } else { density * gravity * (self.level - z) }
     }
 
     /// The Dirichlet rows of the pressure equation: every inflow particle gets its given pressure
-    /// ([`InflowBuffer::pressure`]) and is marked in `given` (no unknown).
-    pub fn give_pressure<const D: usize>(
-        &self,
-        particles: &mut Particles<D>,
-        density: f64,
-        gravity: f64,
-        spacing: f64,
-        given: &mut [bool],
-    ) {
+    /// ([`InflowBuffer::pressure`], `rise` the spacing of its rows) and is marked in `given` (no
+    /// unknown).
+    pub fn give_pressure<const D: usize>(&self, particles: &mut Particles<D>, density: f64, gravity: f64, rise: f64, given: &mut [bool]) {
         let p = &mut *particles;
         for (((x, k), pressure), given) in p.position.iter().zip(&p.kind).zip(p.pressure.iter_mut()).zip(given.iter_mut()) {
             if *k == Kind::Inflow {
-                *pressure = self.pressure(x[D - 1], density, gravity, spacing);
+                *pressure = self.pressure(x[D - 1], density, gravity, rise);
                 *given = true;
             }
         }
@@ -154,8 +161,8 @@ impl InflowBuffer {
     /// `spacing / 2` merges into it (the fluid already stands for that water; counted as absorbed
     /// fluid would double-count, so neither count changes). Rows are the heights of the inflow
     /// particles, to `spacing / 4`.
-    pub fn update<const D: usize>(&self, particles: &mut Particles<D>, dt: f64, spacing: f64) -> BufferUpdate {
-        let spacing = self.pitch(spacing);
+    pub fn update<const D: usize>(&self, particles: &mut Particles<D>, dt: f64, rows_of: BufferRows) -> BufferUpdate {
+        let spacing = rows_of.pitch;
         // (height, front behind the face, speed, particles in the row)
         let mut rows: Vec<(f64, f64, f64, usize)> = Vec::new();
         for i in 0..particles.len() {
@@ -201,10 +208,10 @@ impl InflowBuffer {
             let z = particles.position[i][D - 1];
             let row = rows.iter().find(|r| (r.0 - z).abs() < 0.25 * spacing);
             let speed = row.map_or(0.0, |r| r.2);
-            // how far behind a particle's successor comes: the buffer's length, or on the
-            // hexagonal lattice the row's own period
-            let length = match (self.hexagonal, row) {
-                (Some((a, _)), Some(r)) => r.3 as f64 * a,
+            // how far behind a particle's successor comes: the buffer's length, or the row's own
+            // period
+            let length = match row {
+                Some(r) if rows_of.own_period => r.3 as f64 * spacing,
                 _ => self.length,
             };
             let mut u = SVector::<f64, D>::zeros();
@@ -339,7 +346,7 @@ mod tests {
 
     /// A buffer 4 l0 thick behind x = 0 (at x > 0), two rows, and fluid in front moving at −0.1 m/s.
     fn buffer_scene(l0: f64) -> (InflowBuffer, Particles<2>) {
-        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 4.0 * l0, level: 2.0 * l0, speed: None, hexagonal: None };
+        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 4.0 * l0, level: 2.0 * l0, speed: None };
         let mut p = Particles::<2>::default();
         for row in 0..2 {
             let z = (row as f64 + 0.5) * l0;
@@ -357,7 +364,7 @@ mod tests {
 
     /// Moves the fluid off towards −x at 0.01 m/s for `steps` steps of 1 ms, updating the buffer
     /// after each (no fluid may be absorbed); returns how many inflow particles entered.
-    fn water_moves_off(buffer: &InflowBuffer, p: &mut Particles<2>, steps: usize, l0: f64) -> usize {
+    fn water_moves_off(buffer: &InflowBuffer, p: &mut Particles<2>, steps: usize, rows: BufferRows) -> usize {
         let dt = 1e-3;
         let mut entered = 0;
         for _ in 0..steps {
@@ -366,7 +373,7 @@ mod tests {
                     p.position[i][0] -= 0.01 * dt;
                 }
             }
-            let done = buffer.update(p, dt, l0);
+            let done = buffer.update(p, dt, rows);
             assert_eq!(done.absorbed, 0);
             entered += done.entered;
         }
@@ -380,9 +387,11 @@ mod tests {
     #[test]
     fn a_hexagonal_buffer_keeps_each_row_on_the_lattice() {
         let l0 = 0.01;
-        let crate::kernel::Packing::Hexagonal { a, b } = crate::kernel::Packing::hexagonal(l0, None) else { panic!() };
+        let packing = Packing::hexagonal(l0, None);
+        let Packing::Hexagonal { a, b } = packing else { panic!() };
         let length = 4.0 * l0;
-        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length, level: 2.0 * b, speed: None, hexagonal: Some((a, b)) };
+        let buffer = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length, level: 2.0 * b, speed: None };
+        let rows = BufferRows::of(packing, l0);
         let mut p = Particles::<2>::default();
         let mut counts = Vec::new();
         for row in 0..2 {
@@ -397,7 +406,7 @@ mod tests {
             }
         }
         assert_ne!(counts[0], counts[1], "rows of different lengths");
-        let entered = water_moves_off(&buffer, &mut p, 3000, l0);
+        let entered = water_moves_off(&buffer, &mut p, 3000, rows);
         assert!(entered >= 4, "{entered} entered: 3 cm is 2.8 pitches per row");
         for (row, &count) in counts.iter().enumerate() {
             let z = (row as f64 + 0.5) * b;
@@ -411,8 +420,8 @@ mod tests {
             }
         }
         // the top row is on the free surface, the one below carries ρ g (level − z)
-        assert_eq!(buffer.pressure(1.5 * b, 1000.0, 9.81, l0), 0.0);
-        assert!((buffer.pressure(0.5 * b, 1000.0, 9.81, l0) - 1000.0 * 9.81 * 1.5 * b).abs() < 1e-9);
+        assert_eq!(buffer.pressure(1.5 * b, 1000.0, 9.81, rows.rise), 0.0);
+        assert!((buffer.pressure(0.5 * b, 1000.0, 9.81, rows.rise) - 1000.0 * 9.81 * 1.5 * b).abs() < 1e-9);
     }
 
     #[test]
@@ -420,7 +429,7 @@ mod tests {
         let l0 = 0.01;
         let (buffer, mut p) = buffer_scene(l0);
         // the water moves off at 0.01 m/s for 2 s (2 spacings); the buffer follows
-        let entered = water_moves_off(&buffer, &mut p, 2000, l0);
+        let entered = water_moves_off(&buffer, &mut p, 2000, BufferRows::of(Packing::Square, l0));
         assert_eq!(entered, 4, "two particles per row entered");
         assert_eq!(p.count(Kind::Inflow), 8, "the buffer stays full");
         for row in 0..2 {
@@ -440,7 +449,7 @@ mod tests {
         let l0 = 0.01;
         let (mut buffer, mut p) = buffer_scene(l0);
         buffer.speed = Some(0.1); // a given speed pushes the buffer onto water at rest
-        let done = buffer.update(&mut p, 0.06, l0);
+        let done = buffer.update(&mut p, 0.06, BufferRows::of(Packing::Square, l0));
         assert_eq!(done, BufferUpdate { entered: 0, absorbed: 0 });
         assert_eq!(p.count(Kind::Fluid), 6);
         assert_eq!(p.count(Kind::Inflow), 8, "the buffer stays full");
@@ -448,7 +457,7 @@ mod tests {
 
     #[test]
     fn inflow_buffer_pressure_is_hydrostatic_from_the_level() {
-        let b = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 0.04, level: 0.2, speed: Some(0.0), hexagonal: None };
+        let b = InflowBuffer { axis: 0, face: 0.0, side: 1.0, length: 0.04, level: 0.2, speed: Some(0.0) };
         assert_eq!(b.pressure(0.195, 1000.0, 9.81, 0.01), 0.0, "top row: on the free surface");
         assert!((b.pressure(0.185, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.015).abs() < 1e-9);
         assert!((b.pressure(0.005, 1000.0, 9.81, 0.01) - 1000.0 * 9.81 * 0.195).abs() < 1e-9);
@@ -461,7 +470,7 @@ mod tests {
         let (mut buffer, mut p) = buffer_scene(l0);
         buffer.speed = Some(-0.1); // reverse flow: out of the domain
         p.push(Vector2::new(0.2 * l0, 0.5 * l0), Kind::Fluid); // a fluid particle inside the buffer
-        let done = buffer.update(&mut p, 0.06, l0);
+        let done = buffer.update(&mut p, 0.06, BufferRows::of(Packing::Square, l0));
         assert_eq!(done, BufferUpdate { entered: 0, absorbed: 1 });
         assert_eq!(p.count(Kind::Inflow), 8);
         assert!((0..p.len()).filter(|&i| p.kind[i] == Kind::Inflow).all(|i| p.position[i][0] >= 0.0 && p.position[i][0] <= 4.0 * l0));

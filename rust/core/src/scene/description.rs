@@ -256,7 +256,7 @@ impl SceneDescription {
                 if axis + 1 >= D {
                     return Err(MpsError::invalid("inflow axis", axis, format!("a horizontal axis index below {}", D - 1)));
                 }
-                b.inflow(Inflow::Buffer(InflowBuffer { axis, face, side, length, level, speed, hexagonal: None }));
+                b.inflow(Inflow::Buffer(InflowBuffer { axis, face, side, length, level, speed }));
             }
         }
         if let Some(OutflowDescription { axis, position, side }) = self.outflow {

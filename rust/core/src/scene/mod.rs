@@ -73,15 +73,6 @@ impl<const D: usize> Scene<D> {
                     "'square' with a reservoir inflow (its new particles come on the square lattice; an inflow buffer keeps the hexagonal one)",
                 ));
             }
-            if let Some(Inflow::Buffer(buffer)) = self.inflow {
-                if buffer.hexagonal != Some((a, b)) {
-                    return Err(MpsError::invalid(
-                        "inflow",
-                        "a buffer off the scene's lattice",
-                        "a buffer on the hexagonal lattice (SceneBuilder::build sets it)",
-                    ));
-                }
-            }
             if self.domain.periodic[D - 1] {
                 return Err(MpsError::invalid("packing", "hexagonal", "'square' with a periodic vertical axis"));
             }
@@ -348,7 +339,7 @@ impl<const D: usize> SceneBuilder<D> {
         self.fill(region, Kind::Inflow);
         let face = if side > 0.0 { region.lo[axis] } else { region.hi[axis] };
         let length = region.hi[axis] - region.lo[axis];
-        self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed, hexagonal: None }));
+        self.inflow = Some(Inflow::Buffer(InflowBuffer { axis, face, side, length, level: region.hi[D - 1], speed }));
         self
     }
 
@@ -633,13 +624,7 @@ impl<const D: usize> SceneBuilder<D> {
             free_surface: self.free_surface,
             media: self.media.clone(),
             zones: self.zones.clone(),
-            inflow: match (self.inflow, self.packing()) {
-                // the buffer's rows keep the scene's lattice
-                (Some(Inflow::Buffer(buffer)), Packing::Hexagonal { a, b }) => {
-                    Some(Inflow::Buffer(InflowBuffer { hexagonal: Some((a, b)), ..buffer }))
-                }
-                (inflow, _) => inflow,
-            },
+            inflow: self.inflow,
             outflow: self.outflow,
             packing: self.packing(),
         };

@@ -20,7 +20,7 @@ mod timers;
 pub use checkpoint::State;
 pub use timers::{EffectTimes, PhaseTimes};
 
-use crate::boundaries::open::{Inflow, Outflow};
+use crate::boundaries::open::{BufferRows, Inflow, Outflow};
 use crate::domain::{Aabb, Domain};
 use crate::effects::Effects;
 use crate::effects::porous::{LocalMedium, Medium, PorousZone};
@@ -117,6 +117,8 @@ struct OpenBoundaries<const D: usize> {
     outflow: Option<Outflow>,
     /// The reservoir's lattice points where water is topped up.
     generation_points: Vec<SVector<f64, D>>,
+    /// How an inflow buffer's particles lie in rows (the scene's packing).
+    rows: BufferRows,
     /// Fluid particles added by the inflow (entered from the buffer, or topped up).
     generated: u64,
     /// Fluid particles removed at the outflow.
@@ -218,7 +220,15 @@ impl<const D: usize> Simulation<D> {
             domain: scene.domain,
             solids: scene.solids,
             porous: PorousState { media: scene.media, zones: scene.zones, local: LocalMedium::default(), correction_step: Vec::new() },
-            open: OpenBoundaries { inflow: scene.inflow, outflow: scene.outflow, generation_points, generated: 0, removed: 0, absorbed: 0 },
+            open: OpenBoundaries {
+                inflow: scene.inflow,
+                outflow: scene.outflow,
+                generation_points,
+                rows: BufferRows::of(scene.packing, l0),
+                generated: 0,
+                removed: 0,
+                absorbed: 0,
+            },
             effects,
             params,
             neighbors: NeighborList::default(),

@@ -243,7 +243,6 @@ impl<const D: usize> Simulation<D> {
         let t = Instant::now();
         let dt = self.params.time.dt;
         let rho = self.params.fluid.density;
-        let l0 = self.spacing;
         let coefficients = SourceCoefficients::new(self.params.pressure.source_term, self.params.pressure.relaxation, rho, dt);
         let porous_pressure = self.effects.porous.then(|| self.pressure_model.porous_pressure());
         {
@@ -257,7 +256,7 @@ impl<const D: usize> Simulation<D> {
         self.buffers.given.clone_from(&self.buffers.on_surface);
         if let Some(Inflow::Buffer(b)) = self.open.inflow {
             // inflow particles: given hydrostatic pressure (a Dirichlet condition)
-            b.give_pressure(&mut self.particles, rho, self.params.fluid.gravity.norm(), l0, &mut self.buffers.given);
+            b.give_pressure(&mut self.particles, rho, self.params.fluid.gravity.norm(), self.open.rows.rise, &mut self.buffers.given);
         }
         let mut equation = std::mem::take(&mut self.buffers.equation);
         {
@@ -421,7 +420,7 @@ impl<const D: usize> Simulation<D> {
         match o.inflow {
             Some(Inflow::Reservoir(r)) => o.generated += r.top_up(&mut self.particles, &o.generation_points, self.spacing) as u64,
             Some(Inflow::Buffer(b)) => {
-                let done = b.update(&mut self.particles, self.params.time.dt, self.spacing);
+                let done = b.update(&mut self.particles, self.params.time.dt, o.rows);
                 o.generated += done.entered as u64;
                 o.absorbed += done.absorbed as u64;
             }
@@ -444,8 +443,9 @@ impl<const D: usize> Simulation<D> {
     }
 
     /// The largest squared displacement of any particle since the neighbour list was built (walls
-    /// do not move), or None where the particles are no longer those it was built for. One pass serves both the list's validity and its inner list's
-    /// reach; on the pool when `parallel` (a largest value is the same in any order).
+    /// do not move), or None where the particles are no longer those it was built for. One pass
+    /// serves both the list's validity and its inner list's reach; on the pool when `parallel` (a
+    /// largest value is the same in any order).
     fn largest_drift_squared(&self, parallel: bool) -> Option<f64> {
         let p = &self.particles;
         (self.build_position.len() == p.len()).then(|| {
